@@ -1,0 +1,1 @@
+"""The puppet: its description, inverse kinematics, calibration, run loop and CLI."""
