@@ -1,0 +1,163 @@
+"""Per-cycle accounting of a performance and the ``--stats`` JSON.
+
+Why its own module: the same figures feed the live status line, the end summary, the JSON
+file and the benchmark, so they are computed in one place from the raw per-cycle samples
+(jitter in particular is a percentile over every cycle, not a running average).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+SECTIONS = ("sim", "ik", "bus", "record")
+EXIT_REASONS = ("completed", "interrupted", "fault")
+
+
+@dataclass
+class RunStats:
+    """Everything counted while streaming (the ramps are counted separately)."""
+
+    joints: list[str]
+    rate_hz_target: float
+    frames: int = 0
+    ramp_in_frames: int = 0
+    ramp_out_frames: int = 0
+    first_t_s: float | None = None
+    last_t_s: float | None = None
+    overruns: int = 0
+    read_failures: int = 0
+    write_failures: int = 0
+    retries: int = 0
+    tracking_error_rad_max: float = 0.0
+    exit_reason: str = "completed"
+    fault: str | None = None
+    hardware_errors: list[dict[str, Any]] = field(default_factory=list)
+    faulted_joints: list[str] = field(default_factory=list)
+    _late_us: list[float] = field(default_factory=list)
+    _clamps: np.ndarray | None = None
+    _ik_clamps: np.ndarray | None = None
+    wall_ns: dict[str, int] = field(default_factory=dict)
+    cpu_ns: dict[str, int] = field(default_factory=dict)
+    telemetry: dict[str, Any] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        n = len(self.joints)
+        self._clamps = np.zeros(n, dtype=np.int64)
+        self._ik_clamps = np.zeros(n, dtype=np.int64)
+
+    # --- per cycle ---------------------------------------------------------------------
+    def cycle(
+        self,
+        t_s: float,
+        late_s: float,
+        skipped: int,
+        clamped: np.ndarray | Sequence[bool] | None = None,
+        read_failures: int = 0,
+        tracking_error_rad: float = 0.0,
+    ) -> None:
+        """Count one streamed frame."""
+        self.frames += 1
+        if self.first_t_s is None:
+            self.first_t_s = t_s
+        self.last_t_s = t_s
+        self._late_us.append(late_s * 1e6)
+        self.overruns += skipped
+        self.read_failures += read_failures
+        if clamped is not None:
+            self._clamps += np.asarray(clamped, dtype=bool)
+        if tracking_error_rad > self.tracking_error_rad_max:
+            self.tracking_error_rad_max = float(tracking_error_rad)
+
+    def add_ik_clamps(self, clamps: np.ndarray | Sequence[int]) -> None:
+        """IK clamps (unreachable targets, joint limits in the mapper), per joint."""
+        self._ik_clamps = np.asarray(clamps, dtype=np.int64).copy()
+
+    def add_hardware_error(self, joint: str, servo_id: int | None, meaning: str) -> None:
+        entry = {"joint": joint, "id": servo_id, "error": meaning}
+        if entry not in self.hardware_errors:
+            self.hardware_errors.append(entry)
+
+    def add_times(self, wall: dict[str, int], cpu: dict[str, int]) -> None:
+        for k, v in wall.items():
+            self.wall_ns[k] = self.wall_ns.get(k, 0) + v
+        for k, v in cpu.items():
+            self.cpu_ns[k] = self.cpu_ns.get(k, 0) + v
+
+    # --- derived figures ---------------------------------------------------------------
+    @property
+    def duration_s(self) -> float:
+        """Time from the first to one period after the last streamed frame."""
+        if self.first_t_s is None or self.last_t_s is None:
+            return 0.0
+        return self.last_t_s - self.first_t_s + 1.0 / self.rate_hz_target
+
+    @property
+    def rate_hz_achieved(self) -> float:
+        d = self.duration_s
+        return self.frames / d if d > 0 else 0.0
+
+    def jitter_us(self, q: float) -> float:
+        if not self._late_us:
+            return 0.0
+        return float(np.percentile(np.asarray(self._late_us), q))
+
+    @property
+    def clamps(self) -> dict[str, int]:
+        assert self._clamps is not None
+        return {j: int(c) for j, c in zip(self.joints, self._clamps, strict=True)}
+
+    @property
+    def ik_clamps(self) -> dict[str, int]:
+        assert self._ik_clamps is not None
+        return {j: int(c) for j, c in zip(self.joints, self._ik_clamps, strict=True)}
+
+    def per_cycle_us(self, table: dict[str, int]) -> dict[str, float]:
+        cycles = max(1, self.frames)
+        return {s: round(table.get(s, 0) / cycles / 1e3, 2) for s in SECTIONS}
+
+    def to_dict(self) -> dict[str, Any]:
+        period_us = 1e6 / self.rate_hz_target
+        cpu = self.per_cycle_us(self.cpu_ns)
+        ref_cpu = cpu["sim"] + cpu["ik"] + cpu["record"]
+        return {
+            "frames": self.frames,
+            "duration_s": round(self.duration_s, 6),
+            "rate_hz_target": self.rate_hz_target,
+            "rate_hz_achieved": round(self.rate_hz_achieved, 3),
+            "jitter_us_p50": round(self.jitter_us(50), 1),
+            "jitter_us_p99": round(self.jitter_us(99), 1),
+            "jitter_us_max": round(max(self._late_us, default=0.0), 1),
+            "overruns": self.overruns,
+            "read_failures": self.read_failures,
+            "write_failures": self.write_failures,
+            "retries": self.retries,
+            "clamps": self.clamps,
+            "clamps_total": int(sum(self.clamps.values())),
+            "ik_clamps": self.ik_clamps,
+            "tracking_error_rad_max": round(self.tracking_error_rad_max, 6),
+            "hardware_errors": list(self.hardware_errors),
+            "faulted_joints": list(self.faulted_joints),
+            "exit_reason": self.exit_reason,
+            "fault": self.fault,
+            "ramp_in_frames": self.ramp_in_frames,
+            "ramp_out_frames": self.ramp_out_frames,
+            "cpu_us_per_cycle": cpu,
+            "wall_us_per_cycle": self.per_cycle_us(self.wall_ns),
+            "reference_cpu_fraction": round(ref_cpu / period_us, 4),
+            "telemetry": self.telemetry,
+        }
+
+
+def write_stats(path: str | os.PathLike[str], stats: RunStats) -> None:
+    """Write the JSON atomically (a reader never sees half a file)."""
+    p = Path(path)
+    tmp = p.with_name(p.name + ".tmp")
+    tmp.write_text(json.dumps(stats.to_dict(), indent=2) + "\n", encoding="utf-8")
+    os.replace(tmp, p)

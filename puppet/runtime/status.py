@@ -1,0 +1,100 @@
+"""The live status line on a terminal and the summary at the end.
+
+Why quiet off a terminal: logs, CI and tests capture output; a carriage-return status line
+repainted four times a second is noise there. The summary is always printed (to the given
+stream) because it is the one place a user sees how the performance went.
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+from typing import Any, TextIO
+
+from puppet.runtime.stats import RunStats
+
+
+class StatusLine:
+    """Repaint one line at most ``refresh_hz`` times a second while streaming."""
+
+    def __init__(
+        self, stream: TextIO | None = None, enabled: bool | None = None, refresh_hz: float = 4.0
+    ) -> None:
+        self.stream = stream if stream is not None else sys.stderr
+        if enabled is None:
+            enabled = _isatty(self.stream) and _isatty(sys.stdout)
+        self.enabled = enabled
+        self._min_interval = 1.0 / refresh_hz
+        self._last = 0.0
+        self._width = 0
+
+    def update(self, stats: RunStats, phase: str, telemetry: dict[str, Any] | None = None) -> None:
+        if not self.enabled:
+            return
+        now = time.monotonic()
+        if now - self._last < self._min_interval:
+            return
+        self._last = now
+        line = format_status(stats, phase, telemetry)
+        pad = max(0, self._width - len(line))
+        self._width = len(line)
+        self.stream.write("\r" + line + " " * pad)
+        self.stream.flush()
+
+    def clear(self) -> None:
+        if self.enabled and self._width:
+            self.stream.write("\r" + " " * self._width + "\r")
+            self.stream.flush()
+            self._width = 0
+
+
+def _isatty(stream: TextIO) -> bool:
+    try:
+        return bool(stream.isatty())
+    except (AttributeError, ValueError):
+        return False
+
+
+def format_status(stats: RunStats, phase: str, telemetry: dict[str, Any] | None = None) -> str:
+    """One line: phase, time, rate, jitter, overruns, read failures, tracking, temps, volts."""
+    parts = [
+        f"{phase:<9}",
+        f"t={stats.duration_s:6.1f}s",
+        f"{stats.rate_hz_achieved:6.1f}/{stats.rate_hz_target:g} Hz",
+        f"jitter p99 {stats.jitter_us(99):6.0f} us",
+        f"overruns {stats.overruns}",
+        f"read fail {stats.read_failures}",
+        f"track {stats.tracking_error_rad_max:5.3f} rad",
+    ]
+    tel = telemetry or {}
+    if tel.get("temperature_c_max") is not None:
+        parts.append(f"temp max {tel['temperature_c_max']:.0f} C")
+    if tel.get("voltage_v_min") is not None:
+        parts.append(f"volt min {tel['voltage_v_min']:.1f} V")
+    if stats.hardware_errors:
+        parts.append("HW ERR " + ",".join(e["joint"] for e in stats.hardware_errors))
+    return " | ".join(parts)
+
+
+def format_summary(stats: RunStats) -> str:
+    """A few lines for the end of a performance."""
+    d = stats.to_dict()
+    clamped = {j: c for j, c in d["clamps"].items() if c}
+    lines = [
+        f"{d['exit_reason']}: {d['frames']} frames in {d['duration_s']:.2f} s "
+        f"({d['rate_hz_achieved']:.1f} of {d['rate_hz_target']:g} Hz), "
+        f"jitter p50 {d['jitter_us_p50']:.0f} us p99 {d['jitter_us_p99']:.0f} us, "
+        f"{d['overruns']} overruns",
+        f"read failures {d['read_failures']}, retries {d['retries']}, "
+        f"tracking error max {d['tracking_error_rad_max']:.4f} rad, "
+        f"clamps {d['clamps_total']}"
+        + (" (" + ", ".join(f"{j} {c}" for j, c in clamped.items()) + ")" if clamped else ""),
+    ]
+    if d["hardware_errors"]:
+        lines.append(
+            "hardware errors: "
+            + "; ".join(f"{e['joint']} (id {e['id']}): {e['error']}" for e in d["hardware_errors"])
+        )
+    if d["fault"]:
+        lines.append(f"fault: {d['fault']}")
+    return "\n".join(lines)
