@@ -239,6 +239,7 @@ def read_take(path: str | os.PathLike[str]) -> Take:
             + ")"
         )
     ncol = len(expected)
+    nj = len(joints)
     rows: list[list[float]] = []
     row_lines: list[int] = []
     end: dict[str, Any] = {}
@@ -269,8 +270,9 @@ def read_take(path: str | os.PathLike[str]) -> Take:
             values = [float(v) for v in fields]
         except ValueError:
             raise PuppetError(f"{p}:{n + 1}: a value is not a number") from None
-        if not all(math.isfinite(v) for v in values):
-            raise PuppetError(f"{p}:{n + 1}: a value is not finite")
+        # present may be NaN (a read that failed that cycle); time and goals never are.
+        if not all(math.isfinite(v) for v in values[: 1 + nj]):
+            raise PuppetError(f"{p}:{n + 1}: a time or goal value is not finite")
         rows.append(values)
         row_lines.append(n + 1)
     if complete and "frames" in end and end["frames"] != len(rows):
@@ -282,7 +284,6 @@ def read_take(path: str | os.PathLike[str]) -> Take:
     if t.size > 1 and np.any(np.diff(t) <= 0):
         bad = int(np.argmax(np.diff(t) <= 0)) + 1
         raise PuppetError(f"{p}:{row_lines[bad]}: time does not increase from the row before")
-    nj = len(joints)
     return Take(
         path=p,
         meta=meta,

@@ -1,0 +1,419 @@
+"""The performance: connect, ramp in, stream at a fixed rate, ramp out, leave servos safe.
+
+Sequence (`Performance.run`)::
+
+    read present pose -> torque on, Bus Watchdog armed -> min-jerk ramp to the first frame
+    -> stream (one reference frame, one SYNC_WRITE, one FAST_SYNC_READ, one take row per
+    cycle, on absolute deadlines) -> min-jerk ramp to the rest pose -> torque off (or hold)
+
+Exits, and what the servos do:
+
+- end of the reference or ``duration_s`` reached: ramp to rest, torque off (``hold``: on);
+  ``exit_reason = "completed"``.
+- first Ctrl+C (SIGINT) or SIGTERM: finish the cycle, ramp to rest, torque off (or hold);
+  ``"interrupted"``. A second Ctrl+C: torque off at once, no ramp (`EmergencyStop`).
+- any exception: the driver's torque context turns torque off; the take is closed intact.
+- the process killed (SIGKILL): the armed Bus Watchdog stops every servo within
+  ``watchdog_s``; the take holds every frame but the one being written.
+
+Fault policy (``"fault"``):
+
+- dropped or corrupt packets are retried by the driver within the cycle budget and counted
+  (``read_failures``, ``retries``); a read that still fails leaves ``present`` NaN in the
+  take for that joint and cycle; the goal row is always written.
+- a servo that answers no read for ``silent_cycles`` consecutive cycles (default 10, 0.1 s
+  at 100 Hz), or reports a hardware error (overload, overheating, voltage, electrical
+  shock, encoder) is named in the message and the stats, and the puppet stops safely: the
+  faulted joint holds its last goal (its torque may already be off after a shutdown), the
+  others ramp to rest, then torque off.
+- with ``keep_going`` the faulted joint's torque is turned off (limp) and the dance goes on
+  with the others; it stops as above when no joint is left.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import math
+import signal
+import threading
+from collections.abc import Callable, Iterator, Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from hardware.errors import HardwareError
+from hardware.joints import JointServo, JointTable
+from puppet.runtime.clock import Stopwatch
+from puppet.runtime.ramp import DEFAULT_RAMP_SPEED_RAD_S, min_jerk_ramp
+from puppet.runtime.schedule import DEFAULT_SPIN_S, FixedRateSchedule, Tick
+from puppet.runtime.sources import ReferenceSource
+from puppet.runtime.stats import RunStats
+from puppet.runtime.status import StatusLine
+from puppet.runtime.take import TakeWriter
+
+
+class EmergencyStop(KeyboardInterrupt):
+    """Second Ctrl+C: leave the loop now; the torque context turns torque off."""
+
+
+@dataclass
+class PerformanceConfig:
+    """How a performance runs (all SI)."""
+
+    rate_hz: float = 100.0
+    duration_s: float | None = None  # None or 0: until the reference ends or Ctrl+C
+    hold: bool = False
+    ramp_speed_rad_s: float = DEFAULT_RAMP_SPEED_RAD_S
+    watchdog_s: float = 0.1
+    keep_going: bool = False
+    silent_cycles: int = 10
+    spin_s: float = DEFAULT_SPIN_S
+
+    def __post_init__(self) -> None:
+        if not (math.isfinite(self.rate_hz) and self.rate_hz > 0):
+            raise ValueError(f"rate must be a positive number of Hz, got {self.rate_hz!r}")
+
+
+class StopRequest:
+    """Ctrl+C handling: the first asks for a graceful stop, the second stops at once."""
+
+    def __init__(self) -> None:
+        self.requested = False
+        self.reason = "interrupted"
+        self._previous: dict[int, Any] = {}
+
+    def request(self, reason: str = "interrupted") -> None:
+        self.requested = True
+        self.reason = reason
+
+    def _handler(self, signum: int, _frame: object) -> None:
+        if self.requested and signum == signal.SIGINT:
+            raise EmergencyStop()
+        self.request("interrupted")
+
+    @contextlib.contextmanager
+    def installed(self) -> Iterator[StopRequest]:
+        """Install SIGINT/SIGTERM handlers while streaming (main thread only)."""
+        if threading.current_thread() is not threading.main_thread():
+            yield self
+            return
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            self._previous[sig] = signal.signal(sig, self._handler)
+        try:
+            yield self
+        finally:
+            for sig, handler in self._previous.items():
+                signal.signal(sig, handler)
+            self._previous.clear()
+
+
+def joint_names_in(value: Any, table: JointTable) -> list[str]:
+    """Joint names out of the driver's failure / hardware-error reports, whatever their form.
+
+    The driver reports by joint name; ids are translated for robustness.
+    """
+    if not value:
+        return []
+    items: Sequence[Any] = list(value.keys()) if isinstance(value, dict) else list(value)
+    names = []
+    id_to_name = {int(i): n for i, n in zip(table.ids, table.names, strict=True)}
+    for item in items:
+        name = getattr(item, "joint", None) or getattr(item, "name", None) or item
+        if isinstance(name, (int, np.integer)) and int(name) in id_to_name:
+            name = id_to_name[int(name)]
+        names.append(str(name))
+    return names
+
+
+def hardware_error_text(value: Any, name: str) -> str:
+    """What a hardware error report says about one joint (for messages and stats)."""
+    if isinstance(value, dict):
+        v = value.get(name)
+        if isinstance(v, (list, tuple)):
+            return ", ".join(str(x) for x in v)
+        return str(v)
+    for item in value or ():
+        if (getattr(item, "joint", None) or getattr(item, "name", None)) == name:
+            errors = getattr(item, "errors", None) or getattr(item, "error", None)
+            if isinstance(errors, (list, tuple)):
+                return ", ".join(str(x) for x in errors)
+            return str(errors if errors is not None else item)
+    return "hardware error"
+
+
+class Performance:
+    """One performance of a reference on a bus; `run` returns the `RunStats`.
+
+    ``bus`` is an open, verified and configured `hardware.driver.ServoBus` (or anything with
+    the same `torque`, `cycle`, `read_present_rad`, `set_torque` methods).
+    """
+
+    def __init__(
+        self,
+        bus: Any,
+        joints: Sequence[JointServo],
+        source: ReferenceSource,
+        rest_pose: np.ndarray,
+        config: PerformanceConfig | None = None,
+        take: TakeWriter | None = None,
+        status: StatusLine | None = None,
+        on_cycle: Callable[[str, Tick, Any], None] | None = None,
+    ) -> None:
+        self.bus = bus
+        self.table = JointTable(joints)
+        self.source = source
+        self.rest = np.asarray(rest_pose, dtype=float)
+        self.config = config or PerformanceConfig()
+        self.take = take
+        self.status = status or StatusLine(enabled=False)
+        self.on_cycle = on_cycle
+        self.stop = StopRequest()
+        self.watch: Stopwatch = source.stopwatch
+        self.stats = RunStats(list(self.table.names), self.config.rate_hz)
+        n = len(self.table)
+        self._silent = np.zeros(n, dtype=np.int64)
+        self._faulted = np.zeros(n, dtype=bool)
+        self._last_goal = np.full(n, np.nan)
+        self._fault_stop = False
+        self.present_start: np.ndarray | None = None
+        self.phase = "idle"
+
+    # --- one cycle ---------------------------------------------------------------------
+    def _cycle(self, goal: np.ndarray, tick: Tick) -> Any:
+        goal = np.array(goal, dtype=float)
+        goal[self._faulted] = np.nan  # the bus holds a faulted joint at its previous goal
+        with self.watch.section("bus"):
+            result = self.bus.cycle(goal)
+        sent = self.table.to_rad(np.asarray(result.goal_ticks))
+        self._last_goal = sent
+        self._check_faults(result)
+        if self.on_cycle is not None:
+            self.on_cycle(self.phase, tick, result)
+        return result
+
+    def _check_faults(self, result: Any) -> None:
+        names = self.table.names
+        failed = set(joint_names_in(getattr(result, "failures", None), self.table))
+        for i, n in enumerate(names):
+            self._silent[i] = self._silent[i] + 1 if n in failed else 0
+        hw = getattr(result, "hardware_errors", None)
+        hw_names = set(joint_names_in(hw, self.table))
+        new: list[str] = []
+        for i, n in enumerate(names):
+            if self._faulted[i]:
+                continue
+            sid = int(self.table.ids[i])
+            if n in hw_names:
+                text = hardware_error_text(hw, n)
+                self.stats.add_hardware_error(n, sid, text)
+                new.append(f"{self.table.label(i)} reported a hardware error: {text}")
+            elif self._silent[i] >= self.config.silent_cycles:
+                new.append(
+                    f"{self.table.label(i)} stopped answering "
+                    f"({self._silent[i]} cycles without a reply)"
+                )
+            else:
+                continue
+            self._faulted[i] = True
+            self.stats.faulted_joints.append(n)
+        if not new:
+            return
+        message = "; ".join(new)
+        previous = self.stats.fault
+        self.stats.fault = message if previous is None else f"{previous}; {message}"
+        healthy = int(np.count_nonzero(~self._faulted))
+        if self.config.keep_going and healthy > 0:
+            newly = [n for n in names if n in self.stats.faulted_joints]
+            with contextlib.suppress(HardwareError, OSError):
+                self.bus.set_torque(False, joints=newly)
+            return
+        self._fault_stop = True
+        self.stats.exit_reason = "fault"
+
+    # --- phases ------------------------------------------------------------------------
+    def _ramp(
+        self, schedule: FixedRateSchedule, frames: np.ndarray, phase: str, stoppable: bool
+    ) -> int:
+        self.phase = phase
+        sent = 0
+        for goal in frames:
+            if stoppable and (self.stop.requested or self._fault_stop):
+                break
+            tick = schedule.wait()
+            self.stats.overruns += tick.skipped
+            self._cycle(goal, tick)
+            sent += 1
+            self.status.update(self.stats, phase, self._telemetry())
+        return sent
+
+    def _stream(self, schedule: FixedRateSchedule) -> None:
+        self.phase = "dance"
+        cfg = self.config
+        limit = round(cfg.duration_s * cfg.rate_hz) if cfg.duration_s else None
+        start_index: int | None = None
+        skip = 0
+        while not (self.stop.requested or self._fault_stop):
+            tick = schedule.wait()
+            if start_index is None:
+                start_index = tick.index
+                skip = 0
+            else:
+                skip = tick.skipped
+            k = tick.index - start_index
+            if limit is not None and k >= limit:
+                self.stats.overruns += tick.skipped
+                break
+            goal = self.source.next(skip)
+            if goal is None:
+                break
+            result = self._cycle(goal, tick)
+            present = np.asarray(result.present_rad, dtype=float)
+            t = k / cfg.rate_hz
+            with self.watch.section("record"):
+                if self.take is not None:
+                    self.take.write(t, self._last_goal, present)
+            err = np.abs(present - self._last_goal)
+            err = err[~self._faulted & np.isfinite(err)]
+            self.stats.cycle(
+                t_s=t,
+                late_s=tick.late_s,
+                skipped=skip,
+                clamped=np.asarray(result.clamped, dtype=bool),
+                read_failures=len(joint_names_in(getattr(result, "failures", None), self.table)),
+                tracking_error_rad=float(err.max()) if err.size else 0.0,
+            )
+            self.stats.retries += int(getattr(result, "retries", 0) or 0)
+            self.status.update(self.stats, "dance", self._telemetry())
+
+    def _telemetry(self) -> dict[str, Any]:
+        tel = getattr(self.bus, "telemetry", None)
+        return summarize_telemetry(tel() if callable(tel) else tel)
+
+    def run(self) -> RunStats:
+        """Perform; always returns stats (exceptions propagate after torque is off)."""
+        cfg = self.config
+        stats = self.stats
+        schedule = FixedRateSchedule(cfg.rate_hz, spin_s=cfg.spin_s)
+        present = np.asarray(self.bus.read_present_rad(), dtype=float)
+        if not np.all(np.isfinite(present)):
+            silent = [self.table.label(i) for i in np.flatnonzero(~np.isfinite(present))]
+            raise HardwareError(
+                f"cannot read the present pose of {', '.join(silent)}; check power and cables"
+            )
+        self.present_start = present
+        first = np.asarray(self.source.first(), dtype=float)
+        try:
+            with self.stop.installed(), self.bus.torque(hold=cfg.hold, watchdog_s=cfg.watchdog_s):
+                schedule.start()
+                ramp_in = min_jerk_ramp(present, first, cfg.ramp_speed_rad_s, cfg.rate_hz)
+                stats.ramp_in_frames = self._ramp(schedule, ramp_in, "ramp-in", True)
+                if not (self.stop.requested or self._fault_stop):
+                    self._stream(schedule)
+                if self.stop.requested and stats.exit_reason != "fault":
+                    stats.exit_reason = self.stop.reason
+                start = np.where(np.isfinite(self._last_goal), self._last_goal, present)
+                rest = np.where(self._faulted, start, self.rest)
+                ramp_out = min_jerk_ramp(start, rest, cfg.ramp_speed_rad_s, cfg.rate_hz)
+                stats.ramp_out_frames = self._ramp(schedule, ramp_out, "ramp-out", False)
+        except EmergencyStop:
+            stats.exit_reason = "interrupted"
+            stats.fault = stats.fault or "second Ctrl+C: torque turned off at once"
+        finally:
+            stats.add_times(self.watch.wall, self.watch.cpu)
+            clamps = self.source.ik_clamps
+            if clamps is not None:
+                stats.add_ik_clamps(clamps)
+            stats.telemetry = self._safe_telemetry()
+            self.status.clear()
+            if self.take is not None:
+                self.take.close({"exit_reason": stats.exit_reason})
+        return stats
+
+    def _safe_telemetry(self) -> dict[str, Any]:
+        try:
+            return self._telemetry()
+        except Exception:  # telemetry is informative only; never mask the real outcome
+            return {}
+
+
+def summarize_telemetry(tel: Any) -> dict[str, Any]:
+    """Max temperature and min voltage over the joints from the driver's telemetry."""
+    if not tel:
+        return {}
+    temps: list[float] = []
+    volts: list[float] = []
+    entries = tel.values() if isinstance(tel, dict) else tel
+    for entry in entries:
+        get = entry.get if isinstance(entry, dict) else lambda k, e=entry: getattr(e, k, None)
+        for key in ("temperature_c", "temperature"):
+            v = get(key)
+            if v is not None:
+                temps.append(float(v))
+                break
+        for key in ("voltage_v", "input_voltage_v", "voltage"):
+            v = get(key)
+            if v is not None:
+                volts.append(float(v))
+                break
+    out: dict[str, Any] = {}
+    if temps:
+        out["temperature_c_max"] = max(temps)
+    if volts:
+        out["voltage_v_min"] = min(volts)
+    return out
+
+
+def teach(
+    bus: Any,
+    joints: Sequence[JointServo],
+    take: TakeWriter | None,
+    rate_hz: float = 100.0,
+    duration_s: float | None = None,
+    status: StatusLine | None = None,
+    on_cycle: Callable[[Tick, np.ndarray], None] | None = None,
+) -> RunStats:
+    """Teach by hand: torque off, record present positions at the loop rate.
+
+    Each row's goal is the present pose read in that cycle, so replaying the take asks the
+    servos to go exactly where the person moved them.
+    """
+    table = JointTable(joints)
+    stats = RunStats(list(table.names), rate_hz)
+    status = status or StatusLine(enabled=False)
+    stop = StopRequest()
+    watch = Stopwatch()
+    schedule = FixedRateSchedule(rate_hz)
+    limit = round(duration_s * rate_hz) if duration_s else None
+    last = np.asarray(bus.read_present_rad(), dtype=float)
+    try:
+        with stop.installed():
+            bus.set_torque(False)
+            schedule.start()
+            while not stop.requested:
+                tick = schedule.wait()
+                if limit is not None and tick.index >= limit:
+                    break
+                with watch.section("bus"):
+                    present = np.asarray(bus.read_present_rad(), dtype=float)
+                failed = ~np.isfinite(present)
+                goal = np.where(failed, last, present)
+                last = goal
+                t = tick.index / rate_hz
+                with watch.section("record"):
+                    if take is not None:
+                        take.write(t, goal, present)
+                stats.cycle(t, tick.late_s, tick.skipped, read_failures=int(failed.sum()))
+                if on_cycle is not None:
+                    on_cycle(tick, present)
+                status.update(stats, "teach")
+        if stop.requested:
+            stats.exit_reason = "interrupted"
+    except EmergencyStop:
+        stats.exit_reason = "interrupted"
+    finally:
+        stats.add_times(watch.wall, watch.cpu)
+        status.clear()
+        if take is not None:
+            take.close({"exit_reason": stats.exit_reason})
+    return stats

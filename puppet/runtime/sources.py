@@ -1,0 +1,182 @@
+"""Reference sources: where each cycle's goal pose comes from.
+
+Every source hands out goal poses (rad) in the *bus's* joint order, one per loop cycle:
+
+- `LiveSimulationSource`: the particle simulation stepped frame by frame while dancing,
+  each frame through the IK mapper. Nothing is precomputed, so a dance can run for as
+  long as the audience stays.
+- `ArraySource`: a finite goal trajectory (a take or a particle trajectory already mapped)
+  resampled to the loop rate by linear interpolation, with ``speed`` and ``loop``. Loops are
+  joined by a minimum-jerk ramp when the end and the start differ.
+
+`next(skip)` takes how many deadlines the scheduler skipped after an overrun, so the
+reference stays in step with wall time instead of slowing the dance down.
+Time spent in simulation and IK is accumulated in the source's `Stopwatch`.
+"""
+
+from __future__ import annotations
+
+import math
+from abc import ABC, abstractmethod
+from collections.abc import Iterator, Sequence
+from typing import Any
+
+import numpy as np
+
+from puppet.errors import PuppetError
+from puppet.runtime.clock import Stopwatch
+from puppet.runtime.ramp import DEFAULT_RAMP_SPEED_RAD_S, min_jerk_ramp
+
+
+def reorder_index(source_joints: Sequence[str], bus_joints: Sequence[str], what: str) -> np.ndarray:
+    """Index array taking a vector in ``source_joints`` order to ``bus_joints`` order."""
+    where = {n: i for i, n in enumerate(source_joints)}
+    missing = [j for j in bus_joints if j not in where]
+    if missing:
+        raise PuppetError(
+            f"{what}: has no joint {', '.join(missing[:4])}"
+            f"{'...' if len(missing) > 4 else ''} that the calibration drives"
+        )
+    return np.array([where[j] for j in bus_joints], dtype=np.int64)
+
+
+class ReferenceSource(ABC):
+    """A stream of goal poses in bus joint order."""
+
+    joints: list[str]
+    info: dict[str, Any]
+    stopwatch: Stopwatch
+
+    @abstractmethod
+    def first(self) -> np.ndarray:
+        """The first goal pose (the ramp in goes there); does not consume it."""
+
+    @abstractmethod
+    def next(self, skip: int = 0) -> np.ndarray | None:
+        """The goal for the next cycle after dropping ``skip`` frames; None when finished."""
+
+    @property
+    def ik_clamps(self) -> np.ndarray | None:
+        """Clamps counted by the IK mapper per bus joint, when the source maps landmarks."""
+        return None
+
+
+class LiveSimulationSource(ReferenceSource):
+    """Simulation -> landmarks -> IK, one frame per call, never ahead of the loop."""
+
+    def __init__(
+        self,
+        simulation: Any,
+        mapper: Any,
+        bus_joints: Sequence[str],
+        rate_hz: float,
+        info: dict[str, Any] | None = None,
+        stopwatch: Stopwatch | None = None,
+    ) -> None:
+        self.joints = list(bus_joints)
+        self.info = dict(info or {})
+        self.stopwatch = stopwatch or Stopwatch()
+        self.mapper = mapper
+        self._order = reorder_index(list(mapper.joint_names), self.joints, "the IK mapper")
+        self._frames: Iterator[Any] = iter(simulation.frames(rate_hz))
+        with self.stopwatch.section("sim"):
+            frame = next(self._frames)
+        with self.stopwatch.section("ik"):
+            landmarks = frame.landmarks()
+            mapper.reset(landmarks)
+            goal = np.asarray(mapper.map_frame(landmarks), dtype=float)[self._order]
+        self._pending: np.ndarray | None = goal
+        self._first = goal
+
+    def first(self) -> np.ndarray:
+        return self._first.copy()
+
+    def next(self, skip: int = 0) -> np.ndarray | None:
+        if self._pending is not None:
+            goal, self._pending = self._pending, None
+            if skip <= 0:
+                return goal
+            skip -= 1
+        watch = self.stopwatch
+        with watch.section("sim"):
+            for _ in range(max(0, skip)):
+                next(self._frames)
+            frame = next(self._frames)
+        with watch.section("ik"):
+            angles = self.mapper.map_frame(frame.landmarks())
+            return np.asarray(angles, dtype=float)[self._order]
+
+    @property
+    def ik_clamps(self) -> np.ndarray | None:
+        clamps = getattr(self.mapper, "clamps", None)
+        if clamps is None:
+            return None
+        if isinstance(clamps, dict):
+            names = list(self.mapper.joint_names)
+            clamps = np.array([clamps.get(n, 0) for n in names])
+        return np.asarray(clamps, dtype=np.int64)[self._order]
+
+
+def resample(t: np.ndarray, goals: np.ndarray, rate_hz: float, speed: float = 1.0) -> np.ndarray:
+    """Goals at the loop rate: linear interpolation at ``k * speed / rate_hz`` from ``t[0]``."""
+    if not speed > 0 or not math.isfinite(speed):
+        raise PuppetError(f"--speed must be a positive number, got {speed!r}")
+    t = np.asarray(t, dtype=float)
+    goals = np.asarray(goals, dtype=float)
+    if goals.shape[0] == 0:
+        raise PuppetError("the take holds no frames")
+    if goals.shape[0] == 1:
+        return goals.copy()
+    span = t[-1] - t[0]
+    n = math.floor(span / speed * rate_hz + 1e-9) + 1
+    times = t[0] + np.arange(n) * (speed / rate_hz)
+    out = np.empty((n, goals.shape[1]))
+    for j in range(goals.shape[1]):
+        out[:, j] = np.interp(times, t, goals[:, j])
+    return out
+
+
+class ArraySource(ReferenceSource):
+    """A finite trajectory in bus order, resampled to the loop rate, optionally looped."""
+
+    def __init__(
+        self,
+        t: np.ndarray,
+        goals: np.ndarray,
+        source_joints: Sequence[str],
+        bus_joints: Sequence[str],
+        rate_hz: float,
+        speed: float = 1.0,
+        loop: int = 1,
+        ramp_speed_rad_s: float = DEFAULT_RAMP_SPEED_RAD_S,
+        info: dict[str, Any] | None = None,
+        what: str = "take",
+    ) -> None:
+        if loop < 1:
+            raise PuppetError(f"--loop must be 1 or more, got {loop}")
+        self.joints = list(bus_joints)
+        self.info = dict(info or {})
+        self.stopwatch = Stopwatch()
+        order = reorder_index(source_joints, self.joints, what)
+        once = resample(t, np.asarray(goals, dtype=float)[:, order], rate_hz, speed)
+        parts = [once]
+        for _ in range(loop - 1):
+            if np.max(np.abs(once[-1] - once[0])) > 1e-9:
+                parts.append(min_jerk_ramp(once[-1], once[0], ramp_speed_rad_s, rate_hz)[:-1])
+            parts.append(once)
+        self.goals = np.vstack(parts)
+        self._i = 0
+
+    def __len__(self) -> int:
+        return int(self.goals.shape[0])
+
+    def first(self) -> np.ndarray:
+        return self.goals[0].copy()
+
+    def next(self, skip: int = 0) -> np.ndarray | None:
+        self._i += max(0, skip)
+        if self._i >= len(self):
+            return None
+        goal = self.goals[self._i]
+        self._i += 1
+        return goal.copy()
