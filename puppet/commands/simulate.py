@@ -1,0 +1,130 @@
+"""`puppet simulate`: run a model file or a built-in verb, write or summarise the result."""
+
+from __future__ import annotations
+
+import argparse
+import math
+import time
+
+import numpy as np
+
+from sim.engine import Simulation
+from sim.errors import ModelError
+from sim.model import load_model
+from sim.trajectory import Trajectory
+
+NAME = "simulate"
+HELP = "run a mass-interaction model (file or built-in verb) and write or summarise it"
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("model", metavar="MODEL", help="model file (.toml) or built-in verb")
+    parser.add_argument(
+        "--duration", type=float, default=10.0, metavar="S", help="simulated seconds (default 10)"
+    )
+    parser.add_argument(
+        "--rate",
+        type=float,
+        default=None,
+        metavar="HZ",
+        help="output frames per second; must divide the step rate (default: every step)",
+    )
+    parser.add_argument("--out", metavar="FILE", help="write the trajectory (.csv or .npz)")
+    parser.add_argument(
+        "--set",
+        action="append",
+        default=[],
+        metavar="NAME=VALUE",
+        help="set a model parameter (repeatable; parts: PREFIX.NAME=VALUE)",
+    )
+    parser.add_argument(
+        "--tempo",
+        type=float,
+        default=None,
+        metavar="BPM",
+        help="tempo for a built-in verb, beats per minute",
+    )
+    parser.add_argument(
+        "--quality",
+        nargs="+",
+        default=[],
+        metavar="Q",
+        help="movement qualities for a built-in verb",
+    )
+    add_render_arguments(parser)
+
+
+def add_render_arguments(parser: argparse.ArgumentParser) -> None:
+    """Extension point: picture options (--plot, --animate, --puppet) are added here."""
+
+
+def parse_sets(items: list[str]) -> dict[str, float]:
+    """`["k=400", "m=2.5"]` -> {"k": 400.0, "m": 2.5}; one clear line for a bad item."""
+    values: dict[str, float] = {}
+    for item in items:
+        name, sep, text = item.partition("=")
+        name = name.strip()
+        try:
+            value = float(text)
+        except ValueError:
+            value = math.nan
+        if not sep or not name or not math.isfinite(value):
+            raise ModelError(f"--set {item!r}: write NAME=VALUE with a finite number, e.g. k=400")
+        values[name] = value
+    return values
+
+
+def run(args: argparse.Namespace) -> int:
+    model = load_model(args.model, parse_sets(args.set), args.tempo, args.quality)
+    if args.out:
+        _check_out(args.out)
+    sim = Simulation(model)
+    started = time.perf_counter()
+    trajectory = sim.run(args.duration, args.rate)
+    wall = time.perf_counter() - started
+    if args.out:
+        path = trajectory.save(args.out)
+        print(f"wrote {len(trajectory)} frames of {len(model.names)} particles to {path}")
+    else:
+        print(summary(sim, trajectory, wall))
+    return _render(args, trajectory)
+
+
+def _check_out(path: str) -> None:
+    if not path.lower().endswith((".csv", ".npz")):
+        raise ModelError(f"--out {path}: unknown trajectory suffix (use .csv or .npz)")
+
+
+def _render(args: argparse.Namespace, trajectory: Trajectory) -> int:
+    """Extension point: pictures of the trajectory (--plot/--animate). Returns exit status."""
+    return 0
+
+
+def summary(sim: Simulation, traj: Trajectory, wall_s: float) -> str:
+    """A few lines a person can read: what ran, how fast, energy, how far landmarks moved."""
+    model = sim.model
+    free = int((~model.fixed).sum())
+    kinds = ", ".join(f"{len(g)} {k}" for k, g in model.links.items() if len(g)) or "no links"
+    steps = sim.steps
+    speed = f"{steps / wall_s:,.0f} steps/s" if wall_s > 0 else "-"
+    e0, e1 = traj.total[0], traj.total[-1]
+    lines = [
+        f"model {model.name!r} ({model.origin}): {free} masses, "
+        f"{len(model.names) - free} fixed points, {kinds}",
+        f"dt {model.dt:g} s, {steps} steps to t = {traj.t[-1]:g} s, {len(traj)} frames, "
+        f"{wall_s:.3f} s wall ({speed})",
+        f"energy J: start {e0:.6g}, end {e1:.6g}, min {traj.total.min():.6g}, "
+        f"max {traj.total.max():.6g}",
+    ]
+    if sim.exchanges_fired:
+        lines.append(f"momentum exchanges: {len(sim.exchanges_fired)}")
+    shown = traj.landmarks or {n: n for n in model.names[:6]}
+    label = "landmark" if traj.landmarks else "particle"
+    for lm, particle in shown.items():
+        p = traj.position(particle)
+        span = np.ptp(p, axis=0)
+        lines.append(
+            f"  {label} {lm:<11} ({particle}): range x {span[0]:.3f} y {span[1]:.3f} "
+            f"z {span[2]:.3f} m, ends at ({p[-1, 0]:.3f}, {p[-1, 1]:.3f}, {p[-1, 2]:.3f})"
+        )
+    return "\n".join(lines)

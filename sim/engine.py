@@ -1,0 +1,276 @@
+"""The CORDIS-ANIMA step: position Verlet with delayed positions, streamed as frames.
+
+State per mass: the position X[n], the delayed position X[n-1] and the accumulated force
+of the current positions, kept as the position increment A[n] = F[n] dt^2 / m. One step:
+
+    X[n+1] = X[n] + (X[n] - X[n-1]) + A[n]          (fixed points: A = 0, V = 0)
+    exchanges that crossed a threshold rewrite X[n] (the delayed position)
+    A[n+1] = dt^2/m (constant forces + every interaction kind at X[n+1], V[n+1])
+
+Keeping A of the current positions (rather than computing it at the start of a step) gives
+the frame at time n everything its energy needs without a second force evaluation.
+
+Energy. The scheme conserves exactly, for a linear undamped network, the time-centred
+
+    E[n] = sum 1/2 m v[n-1/2] . v[n+1/2] + U(X[n]),   v[n+1/2] = (X[n+1] - X[n]) / dt
+
+(multiply the update by X[n+1] - X[n-1] and sum). So that is what frames report as
+kinetic + potential: it does not drift, and damping is its only loss. With nonlinear links
+(rest lengths, contacts) it stays bounded with an O((omega dt)^2) ripple. The kinetic term
+can dip below zero by that same tiny amount at a turning point; that is the honest value
+of the discrete scheme, not an error.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Iterator, Mapping
+from dataclasses import dataclass, field, replace
+
+import numpy as np
+
+from sim import stability
+from sim.errors import ModelError
+from sim.interactions import ConstantForce, Exchanges, LinearSpring, RadialSpring
+from sim.model import LinkSet, Model
+from sim.trajectory import Trajectory
+
+RATE_TOLERANCE = 1e-6  # relative: how close 1/(rate dt) must be to a whole number
+
+
+@dataclass(frozen=True, eq=False, slots=True)
+class Frame:
+    """The state at one output instant: named positions (m) and energies (J)."""
+
+    t: float
+    names: tuple[str, ...]
+    positions: np.ndarray  # (N, 3), a copy owned by the frame
+    kinetic: float
+    potential: float
+    total: float
+    landmark_map: Mapping[str, str] = field(default_factory=dict, repr=False)
+    index: Mapping[str, int] = field(default_factory=dict, repr=False)
+
+    def position(self, name: str) -> np.ndarray:
+        """The (3,) position of the particle `name`."""
+        try:
+            return self.positions[self.index[name]]
+        except KeyError:
+            raise ModelError(f"no particle named '{name}' in this frame") from None
+
+    def landmarks(self) -> dict[str, np.ndarray]:
+        """Landmark name -> (3,) position, for the landmarks the model defines."""
+        return {lm: self.positions[self.index[p]] for lm, p in self.landmark_map.items()}
+
+
+class Simulation:
+    """A running model. Construction checks stability; nothing runs before that passes."""
+
+    def __init__(self, model: Model) -> None:
+        stability.check(model)
+        self.model = model
+        h = model.dt
+        free = ~model.fixed
+        with np.errstate(divide="ignore"):
+            scale = np.where(free, h * h / np.where(free, model.mass, 1.0), 0.0)
+        self._inverse_mass = np.where(free, 1.0 / np.where(free, model.mass, 1.0), 0.0)
+        self._half_mass = np.where(free, 0.5 * model.mass / (h * h), 0.0)
+        n = len(model.names)
+        self._x = model.x0.copy()
+        self._xp = model.x0 - model.v0 * h
+        self._xp[model.fixed] = model.x0[model.fixed]
+        self._xn = np.empty((n, 3))
+        self._v = self._x - self._xp
+        self._acc = np.empty((n, 3))
+        self._constant = ConstantForce(model.force, scale)
+        self._has_constant = bool(model.force.any())
+        self._kernels: list[LinearSpring | RadialSpring] = []
+        springs = model.springs
+        zero = springs.length == 0.0
+        if zero.any():
+            self._kernels.append(LinearSpring(_subset(springs, zero), n, scale, h))
+        if (~zero).any():
+            self._kernels.append(RadialSpring(_subset(springs, ~zero), n, scale, h, None))
+        if len(model.contacts):
+            self._kernels.append(RadialSpring(model.contacts, n, scale, h, "below"))
+        if len(model.attractions):
+            self._kernels.append(RadialSpring(model.attractions, n, scale, h, "above"))
+        self._exchanges = (
+            Exchanges(model.exchanges, self._x, self._inverse_mass)
+            if len(model.exchanges)
+            else None
+        )
+        self._steps = 0
+        self._accumulate()
+
+    # ------------------------------------------------------------------ stepping
+
+    @property
+    def t(self) -> float:
+        """Simulated time, s (a step count times dt: no accumulated rounding)."""
+        return self._steps * self.model.dt
+
+    @property
+    def steps(self) -> int:
+        return self._steps
+
+    @property
+    def exchanges_fired(self) -> list[tuple[float, int, str]]:
+        """(t, exchange link index, "repulsive" | "attractive") for every exchange so far."""
+        return [] if self._exchanges is None else list(self._exchanges.fired)
+
+    def _accumulate(self) -> None:
+        acc = self._acc
+        if self._has_constant:
+            np.copyto(acc, self._constant.increment)
+        else:
+            acc.fill(0.0)
+        for kernel in self._kernels:
+            kernel.add_forces(self._x, self._v, acc)
+
+    def step(self, n: int = 1) -> None:
+        """Advance `n` steps. The loop body is a few NumPy calls per interaction kind."""
+        x, xp, xn, v, acc = self._x, self._xp, self._xn, self._v, self._acc
+        kernels = self._kernels
+        exchanges = self._exchanges
+        constant = self._constant.increment
+        has_constant = self._has_constant
+        add, subtract, copyto = np.add, np.subtract, np.copyto
+        start = self._steps
+        for k in range(n):
+            add(x, v, out=xn)
+            add(xn, acc, out=xn)
+            x, xp, xn = xn, x, xp
+            if exchanges is not None and exchanges.check(x):
+                exchanges.apply(x, xp, (start + k + 1) * self.model.dt)
+            subtract(x, xp, out=v)
+            if has_constant:
+                copyto(acc, constant)
+            else:
+                acc.fill(0.0)
+            for kernel in kernels:
+                kernel.add_forces(x, v, acc)
+        self._x, self._xp, self._xn = x, xp, xn
+        self._steps = start + n
+
+    # ------------------------------------------------------------------ observing
+
+    def energies(self) -> tuple[float, float]:
+        """(kinetic, potential) in J at the current step, in the scheme's conserved form."""
+        v, acc = self._v, self._acc
+        kinetic = float(self._half_mass @ np.einsum("ij,ij->i", v, v + acc))
+        potential = self._constant.potential(self._x)
+        for kernel in self._kernels:
+            potential += kernel.potential(self._x)
+        return kinetic, potential
+
+    def velocities(self) -> np.ndarray:
+        """(N, 3) implicit velocities (X[n] - X[n-1]) / dt, m/s: what the scheme carries."""
+        return self._v / self.model.dt
+
+    def frame(self) -> Frame:
+        """The current state as a Frame (positions copied)."""
+        kinetic, potential = self.energies()
+        total = kinetic + potential
+        if not math.isfinite(total):
+            raise ModelError(
+                f"{self.model.origin}: the simulation diverged at t = {self.t:g} s "
+                "(non-finite energy): lower [model] dt or the stiffness"
+            )
+        return Frame(
+            self.t,
+            self.model.names,
+            self._x.copy(),
+            kinetic,
+            potential,
+            total,
+            self.model.landmarks,
+            self.model.index,
+        )
+
+    def steps_per_frame(self, rate_hz: float | None) -> int:
+        """How many steps between output frames at `rate_hz` (None: every step).
+
+        The output period must be a whole number of steps (within 1e-6): a 1 kHz model can
+        be watched at 1000, 500, 250, 200, 100, 50 ... Hz, not at 300 Hz. Refusing is
+        better than a frame clock that slowly drifts against the simulated time.
+        """
+        if rate_hz is None:
+            return 1
+        dt = self.model.dt
+        if not (rate_hz > 0 and math.isfinite(rate_hz)):
+            raise ModelError(f"--rate must be a positive frequency in Hz, not {rate_hz:g}")
+        ratio = 1.0 / (rate_hz * dt)
+        every = round(ratio)
+        if every < 1:
+            raise ModelError(
+                f"--rate {rate_hz:g} Hz is faster than the model step rate {1 / dt:g} Hz"
+            )
+        if abs(ratio - every) > RATE_TOLERANCE * ratio:
+            near = 1.0 / (every * dt)
+            raise ModelError(
+                f"--rate {rate_hz:g} Hz: the output period is not a whole number of model "
+                f"steps (dt = {dt:g} s); use {near:g} Hz or another rate that divides "
+                f"{1 / dt:g} Hz"
+            )
+        return every
+
+    def frames(self, rate_hz: float | None = None) -> Iterator[Frame]:
+        """Frames forever, starting with the current state; the model advances on demand.
+
+        If the consumer stops after a frame, the simulation rests at that frame's state.
+        """
+        every = self.steps_per_frame(rate_hz)
+        while True:
+            yield self.frame()
+            self.step(every)
+
+    def run(self, duration_s: float, rate_hz: float | None = None) -> Trajectory:
+        """Frames from now to now + `duration_s` (both ends included) as a Trajectory."""
+        if not (duration_s >= 0 and math.isfinite(duration_s)):
+            raise ModelError(f"--duration must be >= 0 s, not {duration_s:g}")
+        every = self.steps_per_frame(rate_hz)
+        period = every * self.model.dt
+        count = math.floor(duration_s / period + 1e-9) + 1
+        n = len(self.model.names)
+        t = np.empty(count)
+        positions = np.empty((count, n, 3))
+        energy = np.empty((3, count))
+        for k, frame in zip(range(count), self.frames(rate_hz), strict=False):
+            t[k] = frame.t
+            positions[k] = frame.positions
+            energy[:, k] = frame.kinetic, frame.potential, frame.total
+        model = self.model
+        meta = {
+            "model": model.name,
+            "origin": model.origin,
+            "dt": model.dt,
+            "rate_hz": 1.0 / period,
+            "params": dict(model.params),
+            "tempo": model.tempo,
+            "quality": list(model.quality),
+        }
+        return Trajectory(
+            t=t,
+            names=model.names,
+            positions=positions,
+            kinetic=energy[0].copy(),
+            potential=energy[1].copy(),
+            total=energy[2].copy(),
+            landmarks=dict(model.landmarks),
+            meta=meta,
+        )
+
+
+def _subset(links: LinkSet, mask: np.ndarray) -> LinkSet:
+    """The links of `links` selected by the boolean `mask`."""
+    return replace(
+        links,
+        i=links.i[mask],
+        j=links.j[mask],
+        stiffness=links.stiffness[mask],
+        damping=links.damping[mask],
+        length=links.length[mask],
+        axes=links.axes[mask],
+        labels=tuple(lab for lab, keep in zip(links.labels, mask, strict=True) if keep),
+    )

@@ -1,0 +1,731 @@
+"""Mass-interaction models: what a model file (or a built-in verb) describes, as arrays.
+
+A `Model` is immutable data: masses, fixed points, initial state, the links grouped per
+interaction kind as arrays of index pairs and coefficients, landmarks and the parameter
+values it was built with. The engine never looks at the file again, so every check that
+can be done on the description (unknown keys, missing particles, negative masses...) is
+done here, once, with a message naming the file, table and key.
+
+The file format (TOML, SI units) is documented in docs/model-format.md.
+"""
+
+from __future__ import annotations
+
+import importlib
+import math
+import os
+import tomllib
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from sim.errors import ModelError
+from sim.expr import ExpressionError, evaluate
+
+LINK_KINDS = ("spring", "contact", "attraction", "exchange")
+AXES = "xyz"
+
+_TOP_KEYS = {"model", "params", "mass", "link", "landmarks", "part"}
+_MODEL_KEYS = {"name", "dt", "gravity", "description"}
+_MASS_KEYS = {"name", "mass", "position", "velocity", "fixed", "force"}
+_PART_KEYS = {"model", "verb", "prefix", "set"}
+_LINK_KEYS: dict[str, set[str]] = {
+    "spring": {"stiffness", "damping", "rest_length", "axes"},
+    "contact": {"stiffness", "damping", "threshold", "axes"},
+    "attraction": {"stiffness", "damping", "threshold", "axes"},
+    "exchange": {"repulsive", "attractive", "axes", "transfer"},
+}
+_LINK_COMMON = {"kind", "between", "name"}
+EXCHANGE_TRANSFERS = ("full", "normal")
+
+
+@dataclass(frozen=True, eq=False)
+class LinkSet:
+    """All links of one spring-like kind (spring, contact, attraction) as arrays.
+
+    `length` is the rest length for springs and the activation threshold for contacts
+    (active while the distance is below it) and attractions (active while above it).
+    `axes` is a (L, 3) mask of 0/1: the distance is measured on the masked components
+    only, which is how a 1-D spring on X (the paper's SDx) is written.
+    """
+
+    kind: str
+    i: np.ndarray
+    j: np.ndarray
+    stiffness: np.ndarray
+    damping: np.ndarray
+    length: np.ndarray
+    axes: np.ndarray
+    labels: tuple[str, ...]
+
+    def __len__(self) -> int:
+        return len(self.labels)
+
+
+@dataclass(frozen=True, eq=False)
+class ExchangeSet:
+    """The paper's conservative momentum exchanges as arrays.
+
+    `repulsive` (Dr) triggers when the distance falls below it, `attractive` (Da) when it
+    rises above it; 0 and inf disable a side. `full` selects the exchange direction: the
+    relative velocity (equal masses swap their whole velocities, the paper's complete
+    transfer) or, when False, the line between the masses (a classical elastic collision).
+    """
+
+    i: np.ndarray
+    j: np.ndarray
+    repulsive: np.ndarray
+    attractive: np.ndarray
+    axes: np.ndarray
+    full: np.ndarray
+    labels: tuple[str, ...]
+
+    def __len__(self) -> int:
+        return len(self.labels)
+
+
+@dataclass(frozen=True, eq=False)
+class Model:
+    """A complete, validated model: everything the engine needs, nothing it must re-check."""
+
+    name: str
+    dt: float
+    names: tuple[str, ...]
+    mass: np.ndarray  # (N,) kg; 0 for fixed points without a mass
+    fixed: np.ndarray  # (N,) bool
+    x0: np.ndarray  # (N, 3) m
+    v0: np.ndarray  # (N, 3) m/s
+    force: np.ndarray  # (N, 3) N, constant forces (gravity included); 0 on fixed points
+    landmarks: dict[str, str]
+    params: dict[str, float]
+    origin: str
+    springs: LinkSet
+    contacts: LinkSet
+    attractions: LinkSet
+    exchanges: ExchangeSet
+    tempo: float | None = None
+    quality: tuple[str, ...] = ()
+    index: dict[str, int] = field(default_factory=dict, repr=False)
+
+    def __post_init__(self) -> None:
+        if not self.index:
+            self.index.update({n: k for k, n in enumerate(self.names)})
+
+    @property
+    def links(self) -> dict[str, LinkSet | ExchangeSet]:
+        """The link groups by kind name, in a fixed order."""
+        return {
+            "spring": self.springs,
+            "contact": self.contacts,
+            "attraction": self.attractions,
+            "exchange": self.exchanges,
+        }
+
+    @property
+    def n_links(self) -> int:
+        return sum(len(group) for group in self.links.values())
+
+
+# ----------------------------------------------------------------------------- loading
+
+
+def load_model(
+    source: str | os.PathLike[str],
+    overrides: Mapping[str, float] | None = None,
+    tempo: float | None = None,
+    quality: Sequence[str] = (),
+) -> Model:
+    """Load a model file (TOML) or build a built-in verb by name.
+
+    `overrides` set `[params]` values (dotted names `prefix.param` reach a part's params).
+    `tempo` (BPM) and `quality` only mean something to built-in verbs, which map them onto
+    their parameters; a plain model file refuses them rather than ignoring them.
+    """
+    path = Path(source)
+    if path.is_file():
+        if tempo is not None or quality:
+            raise ModelError(
+                f"{path}: --tempo and --quality need a built-in verb (`puppet verbs` lists "
+                "them); in a model file set the parameters directly with --set NAME=VALUE"
+            )
+        return load_file(path, overrides)
+    text = str(source)
+    if path.suffix or os.sep in text or "/" in text:
+        raise ModelError(f"{text}: no such model file")
+    doc = verb_document(text, overrides, tempo, quality)
+    model = model_from_document(doc, origin=f"verb:{text}", overrides=None)
+    return _with_extras(model, tempo=tempo, quality=tuple(quality))
+
+
+def load_file(path: str | os.PathLike[str], overrides: Mapping[str, float] | None = None) -> Model:
+    """Load a TOML model file."""
+    path = Path(path)
+    doc = _read_toml(path)
+    return model_from_document(doc, origin=str(path), overrides=overrides)
+
+
+def verb_document(
+    name: str,
+    overrides: Mapping[str, float] | None,
+    tempo: float | None,
+    quality: Sequence[str],
+) -> dict[str, Any]:
+    """The model document a built-in verb builds (imported lazily: verbs depend on us)."""
+    missing = f"{name}: no such model file or built-in verb; `puppet verbs` lists the built-ins"
+    try:
+        verbs = importlib.import_module("sim.verbs")
+    except ModuleNotFoundError as exc:
+        if exc.name == "sim.verbs":
+            raise ModelError(missing) from None
+        raise
+    registry = getattr(verbs, "REGISTRY", {})
+    verb = registry.get(name)
+    if verb is None:
+        raise ModelError(missing)
+    doc = verb.build(dict(overrides or {}), tempo, tuple(quality))
+    if not isinstance(doc, dict):
+        raise ModelError(f"verb:{name}: the verb built {type(doc).__name__}, not a document")
+    return doc
+
+
+def model_from_document(
+    doc: Mapping[str, Any],
+    origin: str,
+    overrides: Mapping[str, float] | None = None,
+) -> Model:
+    """Turn a parsed model document (a TOML file's dict, or a verb's) into a Model.
+
+    `origin` names the document in error messages and in trajectory metadata: a file path,
+    or "verb:NAME". Relative `[[part]] model` paths are resolved from a file origin's folder.
+    """
+    base = Path(origin).parent if not origin.startswith("verb:") else Path.cwd()
+    stack = (str(Path(origin).resolve()),) if not origin.startswith("verb:") else (origin,)
+    assembly = _assemble(doc, origin, dict(overrides or {}), base, stack)
+    return _build(assembly, origin)
+
+
+def _with_extras(model: Model, tempo: float | None, quality: tuple[str, ...]) -> Model:
+    from dataclasses import replace
+
+    return replace(model, tempo=tempo, quality=quality, index={})
+
+
+def _read_toml(path: Path) -> dict[str, Any]:
+    try:
+        with path.open("rb") as f:
+            return tomllib.load(f)
+    except FileNotFoundError:
+        raise ModelError(f"{path}: no such model file") from None
+    except IsADirectoryError:
+        raise ModelError(f"{path}: is a folder, not a model file") from None
+    except tomllib.TOMLDecodeError as exc:
+        raise ModelError(f"{path}: not valid TOML: {exc}") from None
+    except UnicodeDecodeError:
+        raise ModelError(f"{path}: not a text (UTF-8) TOML file") from None
+
+
+# ----------------------------------------------------------------------------- assembly
+
+
+@dataclass
+class _Mass:
+    name: str
+    mass: float
+    fixed: bool
+    position: tuple[float, float, float]
+    velocity: tuple[float, float, float]
+    force: tuple[float, float, float]
+
+
+@dataclass
+class _Link:
+    kind: str
+    a: str
+    b: str
+    values: dict[str, Any]
+    label: str
+    where: str
+
+
+@dataclass
+class _Assembly:
+    name: str
+    dt: float | None
+    masses: list[_Mass]
+    links: list[_Link]
+    landmarks: dict[str, str]
+    params: dict[str, float]
+
+
+class _Context:
+    """Where we are in a document, for messages: `origin: [[link]] #3 (a-b): key 'x'`."""
+
+    def __init__(self, origin: str, params: Mapping[str, float]) -> None:
+        self.origin = origin
+        self.params = params
+
+    def fail(self, where: str, what: str) -> ModelError:
+        return ModelError(f"{self.origin}: {where}: {what}")
+
+    def number(self, value: Any, where: str, key: str) -> float:
+        if isinstance(value, bool):
+            raise self.fail(where, f"key '{key}' must be a number, not {value!r}")
+        if isinstance(value, int | float):
+            result = float(value)
+        elif isinstance(value, str):
+            try:
+                result = evaluate(value, self.params)
+            except ExpressionError as exc:
+                raise self.fail(where, f"key '{key}': {exc}") from None
+        else:
+            raise self.fail(where, f"key '{key}' must be a number or an expression string")
+        if not math.isfinite(result):
+            raise self.fail(where, f"key '{key}' must be finite, not {result}")
+        return result
+
+    def vector(self, value: Any, where: str, key: str) -> tuple[float, float, float]:
+        if not isinstance(value, list) or len(value) != 3:
+            raise self.fail(where, f"key '{key}' must be a list of 3 numbers [x, y, z] in SI")
+        x, y, z = (self.number(v, where, key) for v in value)
+        return (x, y, z)
+
+    def check_keys(self, table: Any, allowed: set[str], where: str) -> dict[str, Any]:
+        if not isinstance(table, dict):
+            raise self.fail(where, "must be a table")
+        unknown = sorted(set(table) - allowed)
+        if unknown:
+            raise self.fail(
+                where,
+                f"key '{unknown[0]}' is unknown (allowed: {', '.join(sorted(allowed))})",
+            )
+        return table
+
+
+def _assemble(
+    doc: Mapping[str, Any],
+    origin: str,
+    overrides: dict[str, float],
+    base: Path,
+    stack: tuple[str, ...],
+) -> _Assembly:
+    ctx = _Context(origin, {})
+    if not isinstance(doc, Mapping):
+        raise ModelError(f"{origin}: a model document must be a table")
+    unknown = sorted(set(doc) - _TOP_KEYS)
+    if unknown:
+        raise ModelError(
+            f"{origin}: top-level table '{unknown[0]}' is unknown "
+            f"(allowed: {', '.join(sorted(_TOP_KEYS))})"
+        )
+    parts_raw = doc.get("part", [])
+    if not isinstance(parts_raw, list):
+        raise ModelError(f"{origin}: 'part' must be an array of tables: write [[part]]")
+    prefixes = []
+    for k, part in enumerate(parts_raw, 1):
+        if isinstance(part, dict):
+            prefixes.append(_part_prefix(ctx, part, k))
+
+    params, part_overrides = _resolve_params(ctx, doc.get("params", {}), overrides, prefixes)
+    ctx.params = params
+
+    model_table = ctx.check_keys(doc.get("model", {}), _MODEL_KEYS, "[model]")
+    name = model_table.get(
+        "name", Path(origin).stem if not origin.startswith("verb:") else origin[5:]
+    )
+    if not isinstance(name, str) or not name:
+        raise ctx.fail("[model]", "key 'name' must be a non-empty string")
+    dt = None
+    if "dt" in model_table:
+        dt = ctx.number(model_table["dt"], "[model]", "dt")
+        if dt <= 0:
+            raise ctx.fail("[model]", f"key 'dt' must be > 0 s, not {dt}")
+    gravity = (0.0, 0.0, 0.0)
+    if "gravity" in model_table:
+        gravity = ctx.vector(model_table["gravity"], "[model]", "gravity")
+
+    masses = _read_masses(ctx, doc.get("mass", []), gravity)
+    own_names = {m.name for m in masses}
+    links = _read_links(ctx, doc.get("link", []))
+
+    all_params = dict(params)
+    part_dts: list[float] = []
+    offered: dict[str, list[tuple[str, str]]] = {}  # landmark -> [(prefix, particle)]
+    for k, part in enumerate(parts_raw, 1):
+        where = f"[[part]] #{k}"
+        part = ctx.check_keys(part, _PART_KEYS, where)
+        prefix = prefixes[k - 1]
+        if prefix in own_names:
+            raise ctx.fail(where, f"prefix '{prefix}' is also the name of a [[mass]]")
+        if prefixes.count(prefix) > 1:
+            raise ctx.fail(where, f"prefix '{prefix}' is used by two parts: give each its own")
+        sets = part.get("set", {})
+        if not isinstance(sets, dict):
+            raise ctx.fail(where, "key 'set' must be a table: set = {name = value}")
+        values = {str(key): ctx.number(v, f"{where} set", str(key)) for key, v in sets.items()}
+        values.update(part_overrides.get(prefix, {}))
+        sub = _assemble_part(ctx, part, where, values, base, stack)
+        if sub.dt is not None:
+            part_dts.append(sub.dt)
+        for m in sub.masses:
+            m.name = f"{prefix}.{m.name}"
+            masses.append(m)
+        for link in sub.links:
+            link.a, link.b = f"{prefix}.{link.a}", f"{prefix}.{link.b}"
+            link.label = f"{prefix}.{link.label}"
+            links.append(link)
+        for pname, pvalue in sub.params.items():
+            all_params[f"{prefix}.{pname}"] = pvalue
+        for landmark, particle in sub.landmarks.items():
+            offered.setdefault(landmark, []).append((prefix, f"{prefix}.{particle}"))
+    if dt is None and part_dts:
+        dt = min(part_dts)  # the smallest step is stable for every part (explicit scheme)
+
+    own_landmarks = doc.get("landmarks", {})
+    if not isinstance(own_landmarks, dict):
+        raise ctx.fail("[landmarks]", 'must be a table: landmark = "particle"')
+    landmarks: dict[str, str] = {}
+    for landmark, offers in offered.items():
+        if len(offers) > 1 and landmark not in own_landmarks:
+            raise ctx.fail(
+                "[landmarks]",
+                f"landmark '{landmark}' comes from more than one part "
+                f"({', '.join(p for p, _ in offers)}): choose one in [landmarks]",
+            )
+        landmarks[landmark] = offers[0][1]
+    for landmark, particle in own_landmarks.items():
+        if not isinstance(particle, str):
+            raise ctx.fail("[landmarks]", f"key '{landmark}' must name a particle (a string)")
+        landmarks[landmark] = particle
+    return _Assembly(name, dt, masses, links, landmarks, all_params)
+
+
+def _part_prefix(ctx: _Context, part: dict[str, Any], k: int) -> str:
+    where = f"[[part]] #{k}"
+    prefix = part.get("prefix")
+    if prefix is None:
+        if isinstance(part.get("verb"), str):
+            prefix = part["verb"]
+        elif isinstance(part.get("model"), str):
+            prefix = Path(part["model"]).stem
+    if not isinstance(prefix, str) or not prefix.isidentifier():
+        raise ctx.fail(where, "key 'prefix' must be a name (letters, digits, _), e.g. \"sway\"")
+    return prefix
+
+
+def _assemble_part(
+    ctx: _Context,
+    part: dict[str, Any],
+    where: str,
+    values: dict[str, float],
+    base: Path,
+    stack: tuple[str, ...],
+) -> _Assembly:
+    if ("model" in part) == ("verb" in part):
+        raise ctx.fail(where, "give exactly one of 'model = \"file.toml\"' or 'verb = \"NAME\"'")
+    if "model" in part:
+        if not isinstance(part["model"], str):
+            raise ctx.fail(where, "key 'model' must be a file path (a string)")
+        path = (
+            (base / part["model"]) if not Path(part["model"]).is_absolute() else Path(part["model"])
+        )
+        if not path.is_file():
+            raise ctx.fail(where, f"key 'model': no such model file {path}")
+        key = str(path.resolve())
+        if key in stack:
+            raise ctx.fail(where, f"key 'model': {path} includes itself (a cycle of parts)")
+        doc = _read_toml(path)
+        return _assemble(doc, str(path), values, path.parent, (*stack, key))
+    verb = part["verb"]
+    if not isinstance(verb, str):
+        raise ctx.fail(where, "key 'verb' must be a built-in verb name (a string)")
+    key = f"verb:{verb}"
+    if key in stack:
+        raise ctx.fail(where, f"verb '{verb}' includes itself (a cycle of parts)")
+    try:
+        doc = verb_document(verb, values, None, ())
+    except ModelError as exc:
+        raise ctx.fail(where, str(exc)) from None
+    return _assemble(doc, key, {}, Path.cwd(), (*stack, key))
+
+
+def _resolve_params(
+    ctx: _Context,
+    raw: Any,
+    overrides: dict[str, float],
+    prefixes: list[str],
+) -> tuple[dict[str, float], dict[str, dict[str, float]]]:
+    """Evaluate `[params]` in file order (each may use the ones above it), overrides first.
+
+    Dotted override names `prefix.param` are handed to the part with that prefix.
+    """
+    if not isinstance(raw, dict):
+        raise ctx.fail("[params]", "must be a table: name = number or expression")
+    part_overrides: dict[str, dict[str, float]] = {}
+    local: dict[str, float] = {}
+    for key, value in overrides.items():
+        head, dot, rest = key.partition(".")
+        if dot and head in prefixes:
+            part_overrides.setdefault(head, {})[rest] = float(value)
+        elif key in raw:
+            local[key] = float(value)
+        else:
+            known = sorted(raw) + [f"{p}.*" for p in prefixes]
+            raise ctx.fail(
+                "[params]",
+                f"unknown parameter '{key}' (known: {', '.join(known) or 'none'})",
+            )
+    params: dict[str, float] = {}
+    for key, value in raw.items():
+        if not key.isidentifier():
+            raise ctx.fail("[params]", f"parameter name '{key}' must be a name (letters, _)")
+        if key in local:
+            result = local[key]
+            if not math.isfinite(result):
+                raise ctx.fail("[params]", f"parameter '{key}' set to {result}: not finite")
+            params[key] = result
+            continue
+        scratch = _Context(ctx.origin, params)
+        params[key] = scratch.number(value, "[params]", key)
+    return params, part_overrides
+
+
+def _read_masses(ctx: _Context, raw: Any, gravity: tuple[float, float, float]) -> list[_Mass]:
+    if not isinstance(raw, list):
+        raise ctx.fail("mass", "must be an array of tables: write [[mass]]")
+    masses: list[_Mass] = []
+    seen: set[str] = set()
+    for k, table in enumerate(raw, 1):
+        where = f"[[mass]] #{k}"
+        table = ctx.check_keys(table, _MASS_KEYS, where)
+        name = table.get("name")
+        if not isinstance(name, str) or not name:
+            raise ctx.fail(where, "key 'name' is missing (every mass needs a name)")
+        if "." in name or name != name.strip():
+            raise ctx.fail(where, f"name '{name}' must not contain '.' or spaces at the ends")
+        where = f"[[mass]] #{k} '{name}'"
+        if name in seen:
+            raise ctx.fail(where, f"a mass named '{name}' already exists")
+        seen.add(name)
+        fixed = table.get("fixed", False)
+        if not isinstance(fixed, bool):
+            raise ctx.fail(where, "key 'fixed' must be true or false")
+        if "position" not in table:
+            raise ctx.fail(where, "key 'position' is missing: [x, y, z] in m")
+        position = ctx.vector(table["position"], where, "position")
+        velocity = (0.0, 0.0, 0.0)
+        if "velocity" in table:
+            velocity = ctx.vector(table["velocity"], where, "velocity")
+            if fixed and any(velocity):
+                raise ctx.fail(where, "a fixed point cannot have a velocity")
+        force = (0.0, 0.0, 0.0)
+        if "force" in table:
+            force = ctx.vector(table["force"], where, "force")
+        if "mass" in table:
+            mass = ctx.number(table["mass"], where, "mass")
+            if mass <= 0:
+                raise ctx.fail(where, f"key 'mass' must be > 0 kg, not {mass}")
+        elif fixed:
+            mass = 0.0
+        else:
+            raise ctx.fail(where, "key 'mass' is missing (kg), or set fixed = true")
+        if fixed:
+            force = (0.0, 0.0, 0.0)
+        else:
+            force = tuple(f + mass * g for f, g in zip(force, gravity, strict=True))  # type: ignore[assignment]
+        masses.append(_Mass(name, mass, fixed, position, velocity, force))
+    return masses
+
+
+def _read_links(ctx: _Context, raw: Any) -> list[_Link]:
+    if not isinstance(raw, list):
+        raise ctx.fail("link", "must be an array of tables: write [[link]]")
+    links: list[_Link] = []
+    for k, table in enumerate(raw, 1):
+        where = f"[[link]] #{k}"
+        if not isinstance(table, dict):
+            raise ctx.fail(where, "must be a table")
+        kind = table.get("kind")
+        if kind not in _LINK_KEYS:
+            raise ctx.fail(
+                where, f"key 'kind' must be one of {', '.join(LINK_KINDS)}, not {kind!r}"
+            )
+        table = ctx.check_keys(table, _LINK_COMMON | _LINK_KEYS[kind], where)
+        between = table.get("between")
+        if (
+            not isinstance(between, list)
+            or len(between) != 2
+            or not all(isinstance(b, str) for b in between)
+        ):
+            raise ctx.fail(where, 'key \'between\' must be two particle names ["a", "b"]')
+        a, b = between
+        if a == b:
+            raise ctx.fail(where, f"key 'between' joins '{a}' to itself")
+        label = table.get("name", f"{kind} {a}-{b}")
+        if not isinstance(label, str):
+            raise ctx.fail(where, "key 'name' must be a string")
+        where = f"[[link]] #{k} ({kind} {a}-{b})"
+        values: dict[str, Any] = {}
+        for key in sorted(_LINK_KEYS[kind] - {"axes", "transfer"}):
+            if key in table:
+                values[key] = ctx.number(table[key], where, key)
+        values["axes"] = _axes(ctx, table.get("axes", AXES), where)
+        if kind == "exchange":
+            transfer = table.get("transfer", "full")
+            if transfer not in EXCHANGE_TRANSFERS:
+                raise ctx.fail(
+                    where, f'key \'transfer\' must be "full" or "normal", not {transfer!r}'
+                )
+            values["transfer"] = transfer
+            _check_exchange(ctx, values, where)
+        else:
+            _check_spring_like(ctx, kind, values, where)
+        links.append(_Link(kind, a, b, values, label, f"{ctx.origin}: {where}"))
+    return links
+
+
+def _axes(ctx: _Context, value: Any, where: str) -> tuple[float, float, float]:
+    if (
+        not isinstance(value, str)
+        or not value
+        or any(c not in AXES for c in value)
+        or len(set(value)) != len(value)
+    ):
+        raise ctx.fail(
+            where, f'key \'axes\' must be letters from "xyz" like "x" or "xy", not {value!r}'
+        )
+    return tuple(1.0 if c in value else 0.0 for c in AXES)  # type: ignore[return-value]
+
+
+def _check_spring_like(ctx: _Context, kind: str, values: dict[str, Any], where: str) -> None:
+    if "stiffness" not in values:
+        raise ctx.fail(where, "key 'stiffness' is missing (N/m)")
+    if values["stiffness"] < 0:
+        raise ctx.fail(where, f"key 'stiffness' must be >= 0 N/m, not {values['stiffness']}")
+    values.setdefault("damping", 0.0)
+    if values["damping"] < 0:
+        raise ctx.fail(where, f"key 'damping' must be >= 0 N s/m, not {values['damping']}")
+    if kind == "spring":
+        if values.get("rest_length", 0.0) < 0:
+            raise ctx.fail(where, f"key 'rest_length' must be >= 0 m, not {values['rest_length']}")
+    else:
+        if "threshold" not in values:
+            raise ctx.fail(where, f"key 'threshold' is missing (m): where the {kind} acts")
+        if values["threshold"] <= 0:
+            raise ctx.fail(where, f"key 'threshold' must be > 0 m, not {values['threshold']}")
+
+
+def _check_exchange(ctx: _Context, values: dict[str, Any], where: str) -> None:
+    if "repulsive" not in values and "attractive" not in values:
+        raise ctx.fail(where, "give 'repulsive' (Dr, m), 'attractive' (Da, m) or both")
+    dr = values.setdefault("repulsive", 0.0)
+    da = values.setdefault("attractive", math.inf)
+    if dr < 0 or da <= 0:
+        raise ctx.fail(where, "thresholds 'repulsive' and 'attractive' must be > 0 m")
+    if dr >= da:
+        raise ctx.fail(where, f"'repulsive' ({dr} m) must be smaller than 'attractive' ({da} m)")
+
+
+# ----------------------------------------------------------------------------- arrays
+
+
+def _build(assembly: _Assembly, origin: str) -> Model:
+    if assembly.dt is None:
+        raise ModelError(f"{origin}: [model]: key 'dt' is missing (time step in s, e.g. 0.001)")
+    masses = assembly.masses
+    if not masses:
+        raise ModelError(f"{origin}: the model has no [[mass]]")
+    names = tuple(m.name for m in masses)
+    index = {n: k for k, n in enumerate(names)}
+    if len(index) != len(names):
+        seen: set[str] = set()
+        dup = next(n for n in names if n in seen or seen.add(n))  # type: ignore[func-returns-value]
+        raise ModelError(f"{origin}: particle name '{dup}' is defined twice")
+    mass = np.array([m.mass for m in masses], dtype=float)
+    fixed = np.array([m.fixed for m in masses], dtype=bool)
+    x0 = np.array([m.position for m in masses], dtype=float).reshape(-1, 3)
+    v0 = np.array([m.velocity for m in masses], dtype=float).reshape(-1, 3)
+    force = np.array([m.force for m in masses], dtype=float).reshape(-1, 3)
+
+    groups: dict[str, list[tuple[int, int, _Link]]] = {k: [] for k in LINK_KINDS}
+    for link in assembly.links:
+        for end in (link.a, link.b):
+            if end not in index:
+                raise ModelError(
+                    f"{link.where}: key 'between' names '{end}', which is not a particle "
+                    f"(particles: {_short_list(names)})"
+                )
+        a, b = index[link.a], index[link.b]
+        if fixed[a] and fixed[b]:
+            raise ModelError(f"{link.where}: both ends are fixed points, the link does nothing")
+        groups[link.kind].append((a, b, link))
+
+    for landmark, particle in assembly.landmarks.items():
+        if particle not in index:
+            raise ModelError(
+                f"{origin}: [landmarks]: '{landmark}' names '{particle}', which is not a "
+                f"particle (particles: {_short_list(names)})"
+            )
+
+    sets = {kind: _link_set(kind, groups[kind], x0) for kind in ("spring", "contact", "attraction")}
+    return Model(
+        name=assembly.name,
+        dt=float(assembly.dt),
+        names=names,
+        mass=mass,
+        fixed=fixed,
+        x0=x0,
+        v0=v0,
+        force=force,
+        landmarks=dict(assembly.landmarks),
+        params=dict(assembly.params),
+        origin=origin,
+        springs=sets["spring"],
+        contacts=sets["contact"],
+        attractions=sets["attraction"],
+        exchanges=_exchange_set(groups["exchange"]),
+    )
+
+
+def _short_list(names: Sequence[str], limit: int = 12) -> str:
+    shown = ", ".join(names[:limit])
+    return shown + (f", ... ({len(names)} in all)" if len(names) > limit else "")
+
+
+def _link_set(kind: str, items: list[tuple[int, int, _Link]], x0: np.ndarray) -> LinkSet:
+    n = len(items)
+    i = np.array([a for a, _, _ in items], dtype=np.intp)
+    j = np.array([b for _, b, _ in items], dtype=np.intp)
+    axes = np.array([link.values["axes"] for _, _, link in items], dtype=float).reshape(n, 3)
+    length = np.empty(n)
+    for k, (a, b, link) in enumerate(items):
+        key = "rest_length" if kind == "spring" else "threshold"
+        if key in link.values:
+            length[k] = link.values[key]
+        else:  # a spring's rest length defaults to its initial (axis-masked) length
+            length[k] = float(np.linalg.norm((x0[b] - x0[a]) * axes[k]))
+    return LinkSet(
+        kind=kind,
+        i=i,
+        j=j,
+        stiffness=np.array([link.values["stiffness"] for _, _, link in items], dtype=float),
+        damping=np.array([link.values["damping"] for _, _, link in items], dtype=float),
+        length=length,
+        axes=axes,
+        labels=tuple(link.label for _, _, link in items),
+    )
+
+
+def _exchange_set(items: list[tuple[int, int, _Link]]) -> ExchangeSet:
+    n = len(items)
+    return ExchangeSet(
+        i=np.array([a for a, _, _ in items], dtype=np.intp),
+        j=np.array([b for _, b, _ in items], dtype=np.intp),
+        repulsive=np.array([link.values["repulsive"] for _, _, link in items], dtype=float),
+        attractive=np.array([link.values["attractive"] for _, _, link in items], dtype=float),
+        axes=np.array([link.values["axes"] for _, _, link in items], dtype=float).reshape(n, 3),
+        full=np.array([link.values["transfer"] == "full" for _, _, link in items], dtype=bool),
+        labels=tuple(link.label for _, _, link in items),
+    )
