@@ -1,0 +1,774 @@
+"""`ServoBus`: the bus policy on dynamixel-sdk (what to send, when, what to do on failure).
+
+The backends (the SDK's packet handler, `TimedPortHandler`) only move bytes; this class
+owns the policy, like python-can's bus base class:
+
+- verify before anything is written: each calibrated ID answers with the calibrated model;
+  unexpected servos are reported (and never written to: every write names its servo ID,
+  there are no broadcast writes);
+- configure from the calibration: torque off, Return Delay Time 0, position mode, Homing
+  Offset, servo-side position limits matching the calibrated ones, optional profiles;
+- per cycle: clamp to the calibrated limits, limit the step from the previous goal, one
+  SYNC_WRITE of Goal Position, one FAST_SYNC_READ of Present Position (SYNC_READ where the
+  firmware is too old), retries of only what failed while the cycle budget allows, then a
+  ping to name a silent servo when nothing else tells;
+- the Alert bit in any status -> Hardware Error Status is read once and reported by joint
+  name; recovery (REBOOT, re-configure, torque on) only when asked;
+- torque as a context manager that always ends with torque off (or a requested hold), the
+  Bus Watchdog armed while streaming so a dead host stops the servos;
+- slow telemetry interleaved one servo per slot inside the budget.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import logging
+import math
+import signal
+import threading
+import time
+from collections.abc import Iterator, Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+from dynamixel_sdk import COMM_SUCCESS, PacketHandler
+
+from hardware.control_table import ControlTable, load_table, model_numbers
+from hardware.driver import faults, telemetry, wire
+from hardware.driver.groupread import ReadOutcome, StatusGroupRead, find_silent
+from hardware.driver.port import DEFAULT_MARGIN_S, PortFactory, open_port, wrong_baud_hint
+from hardware.errors import HardwareError
+from hardware.joints import JointServo, JointTable
+
+log = logging.getLogger("hardware.driver")
+
+GOAL_POSITION = 116
+PRESENT_POSITION = 132
+POSITION_LEN = 4
+POSITION_MODE = 3
+WATCHDOG_UNIT_S = 0.02
+WATCHDOG_EXPIRED = 0xFF
+
+# Firmware that first implements FAST_SYNC_READ (e-Manual): X330 46, X430/X540 45.
+FAST_SYNC_READ_FIRMWARE = {"XL330": 46, "XC330": 46}
+FAST_SYNC_READ_FIRMWARE_DEFAULT = 45
+
+
+def fast_read_firmware(model: str) -> int:
+    return FAST_SYNC_READ_FIRMWARE.get(model.upper()[:5], FAST_SYNC_READ_FIRMWARE_DEFAULT)
+
+
+def _now() -> float:
+    return time.perf_counter()
+
+
+@dataclass
+class CycleResult:
+    """What one cycle wrote, read, and what failed (NaN present where a servo was not read).
+
+    ``present_ticks`` is float so that unread servos can be NaN like ``present_rad``.
+    """
+
+    goal_ticks: np.ndarray
+    present_rad: np.ndarray
+    present_ticks: np.ndarray
+    clamped: np.ndarray
+    step_limited: np.ndarray
+    read_ok: bool
+    failures: list[str]
+    retries: int
+    hardware_errors: dict[str, list[str]]
+    t_write_s: float
+    t_read_s: float
+    t_total_s: float
+    fast_read: bool = True
+    write_ok: bool = True
+    invalid_goal: np.ndarray = field(default_factory=lambda: np.zeros(0, bool))
+    overrun: bool = False
+    telemetry_joint: str | None = None
+
+    @property
+    def present_ok(self) -> np.ndarray:
+        return ~np.isnan(self.present_rad)
+
+
+def _new_counters(names: Sequence[str]) -> dict:
+    per_joint = dict.fromkeys(names, 0)
+    return {
+        "cycles": 0,
+        "write_failures": 0,
+        "read_failures": 0,  # cycles whose read left at least one servo unread
+        "missed_reads": dict(per_joint),  # per joint: cycles it ended unread
+        "retries": 0,
+        "clamps": dict(per_joint),
+        "step_limits": dict(per_joint),
+        "invalid_goals": dict(per_joint),
+        "timeouts": 0,
+        "crc_errors": 0,
+        "hardware_errors": 0,
+        "fast_reads": 0,
+        "plain_reads": 0,
+        "silent_pings": 0,
+        "telemetry_reads": 0,
+        "telemetry_failures": 0,
+        "overruns": 0,
+    }
+
+
+class ServoBus:
+    """A chain of calibrated servos on one serial port (see module docstring)."""
+
+    def __init__(
+        self,
+        port: str,
+        baud: int,
+        joints: Sequence[JointServo],
+        *,
+        rate_hz: float = 100.0,
+        retries: int = 1,
+        port_factory: PortFactory | None = None,
+        timeout_margin_s: float = DEFAULT_MARGIN_S,
+        telemetry_hz: float = 20.0,
+        fast_read: bool | None = None,
+        check_unexpected: bool = True,
+    ) -> None:
+        if rate_hz <= 0:
+            raise HardwareError(f"rate_hz must be > 0, got {rate_hz}")
+        self.port_name = port
+        self.baud = int(baud)
+        self.table = JointTable(joints)
+        self.rate_hz = float(rate_hz)
+        self.period_s = 1.0 / self.rate_hz
+        self.retries = max(0, int(retries))
+        self.timeout_margin_s = timeout_margin_s
+        self._port_factory = port_factory
+        self._fast_option = fast_read  # None: by firmware; False: always plain SYNC_READ
+        self.check_unexpected = check_unexpected
+        self.models: list[ControlTable] = [load_table(j.model) for j in self.table]
+        self.firmware: dict[int, int] = {}
+        self.fast = False
+        self.port = None
+        self.ph = PacketHandler(2.0)
+        self.counters = _new_counters(self.table.names)
+        self.telemetry: dict[str, dict[str, float]] = {}
+        self._telemetry = telemetry.TelemetryScheduler.for_rate(
+            len(self.table), rate_hz, telemetry_hz
+        )
+        self._hw_errors: dict[int, list[str]] = {}  # index -> latched error names
+        self._verified = False
+        self._configured = False
+        self._torque_on = np.zeros(len(self.table), dtype=bool)
+        self._watchdog_armed = False
+        self._holding = False
+        self._watchdog_s: float | None = None
+        self._prev_goal_rad = np.full(len(self.table), np.nan)
+        self._last_cycle_t: float | None = None
+        self._sync_param_ids = [int(i) for i in self.table.ids]
+        self._group: StatusGroupRead | None = None
+
+    # ------------------------------------------------------------------ open / close
+    def open(self) -> ServoBus:
+        if self.port is None:
+            self.port = open_port(
+                self.port_name,
+                self.baud,
+                port_factory=self._port_factory,
+                margin_s=self.timeout_margin_s,
+            )
+            self._group = StatusGroupRead(
+                self.port, self.ph, PRESENT_POSITION, POSITION_LEN, self.table.ids
+            )
+        return self
+
+    def close(self) -> None:
+        """Close the port; torque goes off first unless a hold was asked (see `torque`)."""
+        if self.port is None:
+            return
+        try:
+            if self._torque_on.any() and not self._holding:
+                self._stop(hold=False, raise_errors=False)
+        finally:
+            with contextlib.suppress(Exception):
+                self.port.closePort()
+            self.port = None
+
+    def __enter__(self) -> ServoBus:
+        return self.open()
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+    def _require_open(self):
+        if self.port is None:
+            raise HardwareError("the bus is not open: use `with ServoBus(...) as bus` or open()")
+        return self.port
+
+    # ------------------------------------------------------------------ small transactions
+    def _reset_port(self) -> None:
+        reset = getattr(self.port, "reset", None)
+        if reset is not None:
+            reset()
+        else:
+            self.port.is_using = False
+
+    def _write(self, i: int, name: str, value: int, tries: int = 2) -> str | None:
+        """Write one register of joint ``i``; None on success, else what went wrong."""
+        reg = self.models[i][name]
+        sid = int(self.table.ids[i])
+        data = list(reg.encode(int(value)))
+        problem = None
+        for _ in range(max(1, tries)):
+            result, error = self.ph.writeTxRx(self.port, sid, reg.address, reg.size, data)
+            if result == COMM_SUCCESS:
+                self._note_alert(i, error)
+                problem = faults.status_error(error)
+                if problem is None:
+                    return None
+                return f"{self.table.label(i)}: writing {name}={value}: {problem}"
+            self._count_comm(result)
+            problem = f"{self.table.label(i)}: writing {name}: {self.ph.getTxRxResult(result)}"
+        return problem
+
+    def _read(self, i: int, name: str, tries: int = 2) -> int | None:
+        reg = self.models[i][name]
+        value = self._read_raw(int(self.table.ids[i]), reg.address, reg.size, tries, i)
+        return None if value is None else reg.decode(value)
+
+    def _read_raw(
+        self, sid: int, address: int, length: int, tries: int = 2, index: int | None = None
+    ) -> bytes | None:
+        for _ in range(max(1, tries)):
+            data, result, error = self.ph.readTxRx(self.port, sid, address, length)
+            if result == COMM_SUCCESS and len(data) == length:
+                if index is not None:
+                    self._note_alert(index, error)
+                return bytes(data)
+            self._count_comm(result)
+        return None
+
+    def _count_comm(self, result: int) -> None:
+        # COMM_RX_TIMEOUT -3001, COMM_RX_CORRUPT -3002
+        if result == -3001:
+            self.counters["timeouts"] += 1
+        elif result == -3002:
+            self.counters["crc_errors"] += 1
+
+    # ------------------------------------------------------------------ verify / configure
+    def verify(self) -> None:
+        """Check every calibrated servo answers with its model; read firmware; find strays."""
+        self._require_open()
+        names = model_numbers()
+        problems: list[str] = []
+        missing = 0
+        for i, joint in enumerate(self.table):
+            head = self._read_raw(joint.servo_id, 0, 7, tries=3)
+            if head is None:
+                problems.append(f"{self.table.label(i)}: missing")
+                missing += 1
+                continue
+            number = int.from_bytes(head[0:2], "little")
+            found = names.get(number, f"model number {number}")
+            if found.upper() != joint.model.upper():
+                problems.append(f"{self.table.label(i)}: expected {joint.model}, found {found}")
+            self.firmware[joint.servo_id] = head[6]
+        if missing == len(self.table):
+            raise HardwareError(
+                f"no calibrated servo answers ({len(self.table)} expected); "
+                + wrong_baud_hint(self.port_name, self.baud)
+            )
+        if self.check_unexpected:
+            found_ids, _ = self.ph.broadcastPing(self.port)
+            self._reset_port()
+            expected = set(self._sync_param_ids)
+            for sid in sorted(set(found_ids) - expected):
+                problems.append(f"unexpected servo {sid}")
+        if problems:
+            raise HardwareError("; ".join(problems))
+        self.fast = self._fast_option is not False and all(
+            self.firmware[j.servo_id] >= fast_read_firmware(j.model) for j in self.table
+        )
+        if self._fast_option is True and not self.fast:
+            old = [
+                f"{self.table.label(i)} firmware {self.firmware[j.servo_id]}"
+                for i, j in enumerate(self.table)
+                if self.firmware[j.servo_id] < fast_read_firmware(j.model)
+            ]
+            raise HardwareError(
+                "fast sync read was required but is not supported by: " + ", ".join(old)
+            )
+        self._verified = True
+
+    def configure(
+        self,
+        *,
+        profile_velocity_rad_s: float | None = None,
+        profile_acceleration_rad_s2: float | None = None,
+    ) -> None:
+        """Put the calibration into the servos (torque off first; EEPROM only where it differs)."""
+        self._require_open()
+        for joint in self.table:
+            joint.check_position_mode()
+        if not self._verified:
+            self.verify()
+        problems: list[str] = []
+        for i, joint in enumerate(self.table):
+            low, high = joint.limit_ticks
+            steps: list[tuple[str, int]] = [
+                ("torque_enable", 0),
+                ("bus_watchdog", 0),
+                ("return_delay_time", 0),
+                ("operating_mode", POSITION_MODE),
+                ("homing_offset", joint.homing_offset),
+                ("min_position_limit", low),
+                ("max_position_limit", high),
+            ]
+            table = self.models[i]
+            if profile_velocity_rad_s is not None:
+                steps.append(
+                    ("profile_velocity", table.profile_velocity.from_si(profile_velocity_rad_s))
+                )
+            if profile_acceleration_rad_s2 is not None:
+                steps.append(
+                    (
+                        "profile_acceleration",
+                        table.profile_acceleration.from_si(profile_acceleration_rad_s2),
+                    )
+                )
+            for name, value in steps:
+                problem = self._ensure(i, name, value)
+                if problem:
+                    problems.append(problem)
+                    break
+            self._torque_on[i] = False
+        if problems:
+            raise HardwareError("; ".join(problems))
+        port_delay = getattr(self.port, "return_delay_s", None)
+        if port_delay is not None:
+            self.port.return_delay_s = 0.0
+        self._configured = True
+
+    def _ensure(self, i: int, name: str, value: int) -> str | None:
+        """Write ``value`` unless the servo already holds it (EEPROM has limited writes)."""
+        if self.models[i][name].eeprom:
+            current = self._read(i, name)
+            if current == value:
+                return None
+        return self._write(i, name, value, tries=3)
+
+    # ------------------------------------------------------------------ torque
+    def set_torque(self, enabled: bool, joints: Sequence[str] | None = None) -> None:
+        """Torque on or off for the named joints (all when None), each write confirmed."""
+        self._require_open()
+        idx = self._indices(joints)
+        if enabled and not self._configured:
+            raise HardwareError("configure() the servos before turning torque on")
+        if enabled:
+            self._goal_to_present(idx)
+        problems = []
+        for i in idx:
+            problem = self._write(i, "torque_enable", int(bool(enabled)), tries=3)
+            if problem:
+                problems.append(problem)
+            else:
+                self._torque_on[i] = enabled
+        if problems:
+            raise HardwareError("; ".join(problems))
+
+    def _goal_to_present(self, idx: Sequence[int]) -> None:
+        """Before torque on, make Goal Position the present one so nothing jumps."""
+        present = self._read_present_ticks(idx)
+        bad = [self.table.label(i) for i in idx if np.isnan(present[i])]
+        if bad:
+            raise HardwareError(
+                f"cannot read the present position of {', '.join(bad)}; not turning torque on"
+            )
+        for i in idx:
+            ticks = int(np.clip(present[i], self.table.min_ticks[i], self.table.max_ticks[i]))
+            problem = self._write(i, "goal_position", ticks, tries=3)
+            if problem:
+                raise HardwareError(problem + "; not turning torque on")
+            self._prev_goal_rad[i] = self.table.joints[i].to_rad(ticks)
+
+    @contextlib.contextmanager
+    def torque(self, hold: bool = False, watchdog_s: float | None = 0.1) -> Iterator[ServoBus]:
+        """Torque on and the Bus Watchdog armed; on any exit torque off (or hold), watchdog off.
+
+        ``watchdog_s`` (20 ms steps, up to 2.54 s) must exceed the longest pause between
+        cycles; None streams without it. With ``hold`` the servos keep torque at exit (a
+        raised limb does not fall) and the watchdog is disarmed so they keep holding.
+        """
+        self._require_open()
+        self._holding = False
+        try:
+            self.set_torque(True)
+            if watchdog_s is not None:
+                self._arm_watchdog(watchdog_s)
+            self._last_cycle_t = None
+            yield self
+        except BaseException:
+            with _sigint_deferred():
+                self._stop(hold=hold, raise_errors=False)
+            raise
+        with _sigint_deferred():
+            self._stop(hold=hold, raise_errors=True)
+
+    def _arm_watchdog(self, watchdog_s: float) -> None:
+        units = math.ceil(watchdog_s / WATCHDOG_UNIT_S - 1e-9)
+        if not 1 <= units <= 127:
+            raise HardwareError(
+                f"watchdog_s {watchdog_s} outside 0.02..2.54 s (Bus Watchdog counts 20 ms)"
+            )
+        problems = [
+            p for i in range(len(self.table)) if (p := self._write(i, "bus_watchdog", units))
+        ]
+        if problems:
+            raise HardwareError("; ".join(problems))
+        self._watchdog_armed = True
+        self._watchdog_s = units * WATCHDOG_UNIT_S
+
+    def _stop(self, *, hold: bool, raise_errors: bool) -> None:
+        """The stop sequence: torque off (or hold) every calibrated servo, watchdog off."""
+        self._reset_port()
+        problems: list[str] = []
+        all_idx = list(range(len(self.table)))
+        if not hold:
+            for i in all_idx:
+                problem = self._write(i, "torque_enable", 0, tries=3)
+                if problem:
+                    problems.append(problem)
+                else:
+                    self._torque_on[i] = False
+        else:
+            self._holding = True
+        if self._watchdog_armed:
+            for i in all_idx:
+                problem = self._write(i, "bus_watchdog", 0, tries=3)
+                if problem and hold:
+                    problems.append(problem)
+            self._watchdog_armed = False
+        if problems:
+            message = "stop: " + "; ".join(problems)
+            if raise_errors:
+                raise HardwareError(message)
+            log.error(message)
+
+    # ------------------------------------------------------------------ reading positions
+    def _read_present_ticks(self, idx: Sequence[int] | None = None) -> np.ndarray:
+        """Present Position of all joints by a group read (+ retries), NaN where unread."""
+        if not self._verified:
+            self.verify()
+        out = np.full(len(self.table), np.nan)
+        outcome = self._group.read(self.fast)
+        self._absorb(outcome, out)
+        for _ in range(2):
+            if not outcome.missing:
+                break
+            outcome = self._subset_read([self._id_index(s) for s in outcome.missing], fast=False)
+            self._absorb(outcome, out)
+        return out
+
+    def read_present_rad(self) -> np.ndarray:
+        """Joint angles now (torque on or off: teach mode); NaN for servos that did not answer."""
+        self._require_open()
+        return self.table.to_rad(self._read_present_ticks())
+
+    def _id_index(self, sid: int) -> int:
+        return self._sync_param_ids.index(sid)
+
+    def _subset_read(self, idx: Sequence[int], fast: bool) -> ReadOutcome:
+        ids = [self._sync_param_ids[i] for i in idx]
+        group = StatusGroupRead(self.port, self.ph, PRESENT_POSITION, POSITION_LEN, ids)
+        return group.read(fast)
+
+    def _absorb(self, outcome: ReadOutcome, ticks: np.ndarray) -> None:
+        self.counters["timeouts"] += outcome.timeouts
+        self.counters["crc_errors"] += outcome.crc_errors
+        self.counters["fast_reads" if outcome.fast else "plain_reads"] += 1
+        for sid, data in outcome.data.items():
+            i = self._id_index(sid)
+            ticks[i] = int.from_bytes(data, "little", signed=True)
+            self._note_alert(i, outcome.errors.get(sid, 0))
+
+    # ------------------------------------------------------------------ hardware errors
+    def _note_alert(self, i: int, error_byte: int) -> None:
+        if faults.has_alert(error_byte) and i not in self._hw_errors:
+            self._hw_errors[i] = []  # to be read (once) by _read_hardware_errors
+
+    def _read_hardware_errors(self, deadline: float | None = None) -> None:
+        for i, names in list(self._hw_errors.items()):
+            if names:
+                continue
+            if deadline is not None and _now() >= deadline:
+                return
+            status = self._read(i, "hardware_error_status")
+            if status is None:
+                continue
+            decoded = faults.decode_hardware_error(status) or ["alert without hardware error"]
+            self._hw_errors[i] = decoded
+            self.counters["hardware_errors"] += 1
+            log.warning(faults.describe(self.table.label(i), decoded))
+
+    def hardware_errors(self) -> dict[str, list[str]]:
+        """Latched hardware errors by joint name; reads register 70 of every servo now."""
+        self._require_open()
+        for i in range(len(self.table)):
+            status = self._read(i, "hardware_error_status")
+            if status:
+                decoded = faults.decode_hardware_error(status)
+                if self._hw_errors.get(i) != decoded:
+                    self.counters["hardware_errors"] += 1
+                self._hw_errors[i] = decoded
+            elif status == 0:
+                self._hw_errors.pop(i, None)
+        return self._named_errors()
+
+    def _named_errors(self) -> dict[str, list[str]]:
+        return {self.table.names[i]: list(v) for i, v in self._hw_errors.items() if v}
+
+    def recover(self, joints: Sequence[str]) -> None:
+        """REBOOT the named servos, re-configure them, torque on again (explicit only).
+
+        After a reboot the servo comes back with torque off and its RAM at defaults, so the
+        configuration is written again and Goal Position is set to where the joint is now
+        before torque returns: the joint does not jump.
+        """
+        self._require_open()
+        idx = self._indices(joints)
+        torque_wanted = [i for i in idx if self._torque_on[i] or self._watchdog_armed]
+        problems = []
+        for i in idx:
+            result, _ = self.ph.reboot(self.port, int(self.table.ids[i]))
+            if result != COMM_SUCCESS:
+                problems.append(f"{self.table.label(i)}: reboot: {self.ph.getTxRxResult(result)}")
+                continue
+            self._torque_on[i] = False
+            self._hw_errors.pop(i, None)
+        if problems:
+            raise HardwareError("; ".join(problems))
+        deadline = _now() + 2.0
+        for i in idx:  # a rebooting servo answers again after a few hundred ms at most
+            while self._read(i, "model_number", tries=1) is None:
+                if _now() > deadline:
+                    raise HardwareError(f"{self.table.label(i)}: silent after reboot")
+                time.sleep(0.01)
+        for i in idx:
+            for name, value in (
+                ("return_delay_time", 0),
+                ("operating_mode", POSITION_MODE),
+                ("homing_offset", self.table.joints[i].homing_offset),
+                ("min_position_limit", int(self.table.min_ticks[i])),
+                ("max_position_limit", int(self.table.max_ticks[i])),
+            ):
+                problem = self._ensure(i, name, value)
+                if problem:
+                    raise HardwareError(problem)
+        if torque_wanted:
+            self.set_torque(True, [self.table.names[i] for i in torque_wanted])
+            if self._watchdog_armed and self._watchdog_s:
+                units = round(self._watchdog_s / WATCHDOG_UNIT_S)
+                for i in torque_wanted:
+                    problem = self._write(i, "bus_watchdog", units)
+                    if problem:
+                        raise HardwareError(problem)
+
+    def _indices(self, joints: Sequence[str] | None) -> list[int]:
+        if joints is None:
+            return list(range(len(self.table)))
+        out = []
+        for name in joints:
+            if name not in self.table.index:
+                raise HardwareError(
+                    f"no joint named {name!r}; the calibration has {', '.join(self.table.names)}"
+                )
+            out.append(self.table.index[name])
+        return out
+
+    # ------------------------------------------------------------------ the cycle
+    def cycle(self, goal_rad: np.ndarray) -> CycleResult:
+        """One control cycle: clamp, step-limit, SYNC_WRITE goals, (FAST_)SYNC_READ present."""
+        port = self._require_open()
+        t0 = _now()
+        deadline = t0 + self.period_s
+        c = self.counters
+        n = len(self.table)
+        names = self.table.names
+        failures: list[str] = []
+        retries = 0
+
+        last = self._last_cycle_t
+        wd = self._watchdog_s if self._watchdog_armed else None
+        if last is not None and wd and t0 - last > wd:
+            failures.extend(self._check_watchdog(t0 - last))
+        self._last_cycle_t = t0
+
+        goal = np.array(goal_rad, dtype=np.float64, copy=True)
+        if goal.shape != (n,):
+            raise HardwareError(f"goal has shape {goal.shape}; expected ({n},) joints")
+        invalid = ~np.isfinite(goal)
+        if invalid.any():
+            prev = self._prev_goal_rad
+            fallback = np.where(np.isnan(prev), self.table.to_rad(self.table.min_ticks), prev)
+            goal = np.where(invalid, fallback, goal)
+            for i in np.flatnonzero(invalid):
+                c["invalid_goals"][names[i]] += 1
+                failures.append(f"{self.table.label(i)}: goal not finite, previous goal kept")
+        goal, clamped = self.table.clamp(goal)
+        goal, step_limited = self.table.step_limit(goal, self._prev_goal_rad, self.period_s)
+        ticks = np.clip(self.table.to_ticks(goal), self.table.min_ticks, self.table.max_ticks)
+        self._prev_goal_rad = goal
+        for i in np.flatnonzero(clamped):
+            c["clamps"][names[i]] += 1
+        for i in np.flatnonzero(step_limited):
+            c["step_limits"][names[i]] += 1
+
+        # -- write: one SYNC_WRITE naming every calibrated ID (no status comes back) ------
+        param: list[int] = []
+        for sid, t in zip(self._sync_param_ids, ticks.tolist(), strict=True):
+            param.append(sid)
+            param.extend((t & 0xFFFFFFFF).to_bytes(4, "little"))
+        write_ok = False
+        for attempt in range(self.retries + 1):
+            result = self.ph.syncWriteTxOnly(port, GOAL_POSITION, POSITION_LEN, param, len(param))
+            if result == COMM_SUCCESS:
+                write_ok = True
+                break
+            self._reset_port()
+            if attempt < self.retries:
+                retries += 1
+        if not write_ok:
+            c["write_failures"] += 1
+            failures.append(f"goal write failed: {self.ph.getTxRxResult(result)}")
+        t1 = _now()
+
+        # -- read: fast where allowed; retry only the missing, plainly, while time allows --
+        present_ticks = np.full(n, np.nan)
+        outcome = self._group.read(self.fast)
+        self._absorb(outcome, present_ticks)
+        used_fast = outcome.fast
+        missing = outcome.missing
+        blind = outcome.fast and bool(missing)  # a broken fast reply names nobody
+        tries = 0
+        while missing and tries < self.retries:
+            cost = port_timeout(
+                port,
+                wire.sync_read_request_bytes(len(missing)),
+                wire.sync_read_reply_bytes(len(missing)),
+                len(missing),
+            )
+            if _now() + cost > deadline:
+                break
+            tries += 1
+            retries += 1
+            outcome = self._subset_read([self._id_index(s) for s in missing], fast=False)
+            self._absorb(outcome, present_ticks)
+            missing = outcome.missing
+            blind = False
+        if missing:
+            c["read_failures"] += 1
+            silent: list[int] = []
+            if blind:
+                # No per-servo answer at all: ping within the budget to name the silent one.
+                silent, unchecked = find_silent(self.ph, port, missing, deadline, _now)
+                c["silent_pings"] += len(missing) - len(unchecked)
+            for sid in missing:
+                i = self._id_index(sid)
+                c["missed_reads"][names[i]] += 1
+                why = "silent (no answer to ping)" if sid in silent else "no status"
+                failures.append(f"{self.table.label(i)}: {why}")
+        t2 = _now()
+
+        # -- alerts: read Hardware Error Status once per newly alerting servo ---------------
+        if any(not v for v in self._hw_errors.values()):
+            self._read_hardware_errors(deadline)
+
+        # -- slow telemetry, only in the time left ----------------------------------------
+        tele_joint = None
+        if self._telemetry.due():
+            cost = telemetry.read_cost_s(self.baud) + port_timeout(port, 0, 0, 1)
+            if _now() + cost <= deadline:
+                i = self._telemetry.take()
+                tele_joint = names[i]
+                self._read_telemetry(i)
+
+        t3 = _now()
+        c["cycles"] += 1
+        overrun = t3 - t0 > self.period_s
+        c["overruns"] += overrun
+        return CycleResult(
+            goal_ticks=ticks,
+            present_rad=self.table.to_rad(present_ticks),
+            present_ticks=present_ticks,
+            clamped=clamped,
+            step_limited=step_limited,
+            read_ok=not missing,
+            failures=failures,
+            retries=retries,
+            hardware_errors=self._named_errors(),
+            t_write_s=t1 - t0,
+            t_read_s=t2 - t1,
+            t_total_s=t3 - t0,
+            fast_read=used_fast,
+            write_ok=write_ok,
+            invalid_goal=invalid,
+            overrun=overrun,
+            telemetry_joint=tele_joint,
+        )
+
+    def _check_watchdog(self, gap_s: float) -> list[str]:
+        """After a pause longer than the watchdog: which servos stopped and lock goals."""
+        out = []
+        for i in range(len(self.table)):
+            value = self._read(i, "bus_watchdog", tries=1)
+            if value == WATCHDOG_EXPIRED:
+                self._hw_errors[i] = ["watchdog"]
+                self.counters["hardware_errors"] += 1
+                out.append(
+                    f"{self.table.label(i)}: bus watchdog expired after a {gap_s * 1e3:.0f} ms "
+                    "pause; goals are locked until recover()"
+                )
+        return out
+
+    def _read_telemetry(self, i: int) -> None:
+        data = self._read_raw(
+            int(self.table.ids[i]), telemetry.BLOCK_START, telemetry.BLOCK_LEN, tries=1, index=i
+        )
+        if data is None:
+            self.counters["telemetry_failures"] += 1
+            return
+        self.counters["telemetry_reads"] += 1
+        values = telemetry.decode_block(self.models[i], data)
+        values["t_s"] = time.monotonic()
+        self.telemetry[self.table.names[i]] = values
+
+
+def port_timeout(port, request_bytes: int, reply_bytes: int, replies: int) -> float:
+    """Worst-case time of one read transaction on ``port`` (s), for budgeting retries."""
+    timeout_s = getattr(port, "timeout_s", None)
+    baud = getattr(port, "baudrate", 1_000_000)
+    if timeout_s is None:
+        return (request_bytes + reply_bytes) * wire.byte_time_s(baud) + 0.034
+    return request_bytes * wire.byte_time_s(baud) + timeout_s(reply_bytes, replies)
+
+
+@contextlib.contextmanager
+def _sigint_deferred() -> Iterator[None]:
+    """Hold a second Ctrl+C until the stop sequence is done (main thread only)."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    received: list[int] = []
+
+    def handler(signum, frame):
+        received.append(signum)
+
+    try:
+        old = signal.signal(signal.SIGINT, handler)
+    except ValueError:
+        yield
+        return
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, old)
+    if received:
+        raise KeyboardInterrupt

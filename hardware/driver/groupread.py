@@ -1,0 +1,136 @@
+"""Group reads that keep every servo's ERROR byte and never fail blind.
+
+The SDK's `GroupSyncRead` throws away the ERROR byte of each status (so an Alert bit goes
+unseen), stops at the first missing servo in a plain SYNC_READ (so the servos after it are
+lost too), and `fastSyncRead` raises IndexError when fewer servos answer than asked. This
+subclass keeps the SDK's packet handling (`rxPacket`, CRC, stuffing) and replaces only the
+parts that decide what was received:
+
+- plain SYNC_READ: collect status packets by ID until all arrived or the timeout fires,
+  skipping corrupt ones (counted), so one silent servo costs only its own reading;
+- FAST_SYNC_READ: one packet, parsed segment by segment within its real length.
+
+After `read()`, ``data`` holds the IDs that answered, ``errors`` their ERROR bytes and
+``missing`` the IDs that did not. `find_silent` pings servos one by one to name the one
+that is really gone when a read tells nothing (a corrupt fast reply).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable
+from dataclasses import dataclass, field
+
+from dynamixel_sdk import COMM_RX_CORRUPT, COMM_RX_TIMEOUT, COMM_SUCCESS, GroupSyncRead
+
+PKT_ID = 4
+PKT_ERROR = 8
+PKT_PARAMETER0 = 8
+BROADCAST_ID = 0xFE
+
+
+@dataclass
+class ReadOutcome:
+    """What one group read got: data and ERROR bytes by ID, who is missing, what went wrong."""
+
+    fast: bool
+    data: dict[int, bytes] = field(default_factory=dict)
+    errors: dict[int, int] = field(default_factory=dict)
+    missing: list[int] = field(default_factory=list)
+    timeouts: int = 0
+    crc_errors: int = 0
+    tx_failed: bool = False
+
+    @property
+    def ok(self) -> bool:
+        return not self.missing and not self.tx_failed
+
+
+class StatusGroupRead(GroupSyncRead):
+    """`GroupSyncRead` that reports per-servo ERROR bytes and partial results."""
+
+    def __init__(self, port, ph, start_address: int, data_length: int, ids: Iterable[int]):
+        super().__init__(port, ph, start_address, data_length)
+        self.ids = [int(i) for i in ids]
+        for i in self.ids:
+            self.addParam(i)
+
+    def read(self, fast: bool) -> ReadOutcome:
+        out = ReadOutcome(fast=fast)
+        expecting = getattr(self.port, "expecting", None)
+        if expecting is not None:
+            with expecting(1 if fast else len(self.ids)):
+                result = self.fastSyncReadTxPacket() if fast else self.txPacket()
+        else:
+            result = self.fastSyncReadTxPacket() if fast else self.txPacket()
+        if result != COMM_SUCCESS:
+            self.port.is_using = False
+            out.tx_failed = True
+            out.missing = list(self.ids)
+            return out
+        if fast:
+            self._rx_fast(out)
+        else:
+            self._rx_plain(out)
+        out.missing = [i for i in self.ids if i not in out.data]
+        self.last_result = not out.missing
+        return out
+
+    def _rx_plain(self, out: ReadOutcome) -> None:
+        pending = set(self.ids)
+        n = self.data_length
+        while pending:
+            packet, result = self.ph.rxPacket(self.port, False)
+            if result == COMM_RX_CORRUPT:
+                out.crc_errors += 1
+                if self.port.packet_timeout == 0:  # it ended on the timeout, not a bad CRC
+                    out.timeouts += 1
+                    break
+                continue
+            if result != COMM_SUCCESS:
+                out.timeouts += result == COMM_RX_TIMEOUT
+                break
+            pid = packet[PKT_ID]
+            data = bytes(packet[PKT_PARAMETER0 + 1 : PKT_PARAMETER0 + 1 + n])
+            if pid in pending and len(data) == n:
+                out.data[pid] = data
+                out.errors[pid] = packet[PKT_ERROR]
+                pending.discard(pid)
+        self.port.is_using = False
+
+    def _rx_fast(self, out: ReadOutcome) -> None:
+        packet, result = self.ph.rxPacket(self.port, True)
+        self.port.is_using = False
+        if result != COMM_SUCCESS:
+            if result == COMM_RX_CORRUPT and self.port.packet_timeout != 0:
+                out.crc_errors += 1
+            else:
+                out.timeouts += 1
+            return
+        if packet[PKT_ID] != BROADCAST_ID:
+            out.crc_errors += 1
+            return
+        n = self.data_length
+        wanted = set(self.ids)
+        idx = PKT_PARAMETER0
+        end = len(packet) - 2  # the last segment's CRC is the packet CRC
+        while idx + 2 + n <= end:
+            err, pid = packet[idx], packet[idx + 1]
+            if pid in wanted and pid not in out.data:
+                out.data[pid] = bytes(packet[idx + 2 : idx + 2 + n])
+                out.errors[pid] = err
+            idx += n + 4
+
+
+def find_silent(
+    ph, port, ids: Iterable[int], deadline_s: float, clock
+) -> tuple[list[int], list[int]]:
+    """Ping ``ids`` one by one until ``deadline_s`` (on ``clock``): (silent, not checked)."""
+    silent: list[int] = []
+    ids = list(ids)
+    for k, i in enumerate(ids):
+        if clock() >= deadline_s:
+            return silent, ids[k:]
+        _, result, _ = ph.ping(port, i)
+        if result != COMM_SUCCESS:
+            silent.append(i)
+    return silent, []

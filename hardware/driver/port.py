@@ -1,0 +1,275 @@
+"""Opening the serial port, with diagnostics a user can act on, and a PortHandler with budgets.
+
+`TimedPortHandler` is the SDK's `PortHandler` with three changes the control loop needs:
+
+- packet timeouts from the wire math for the real baud (`timeout_s`): the bytes still going
+  out, the reply's bytes, each reply's Return Delay Time, the USB adapter's latency and a
+  small margin, instead of the SDK's fixed 2 x 16 ms + 2 ms (34 ms for one silent servo);
+- a monotonic clock (the SDK measures timeouts on ``time.time()``, which jumps with NTP);
+- reads that wait in ``select()`` for bytes instead of spinning on a non-blocking port,
+  so a read costs little CPU and the emulator process (or anything else) keeps its core.
+
+`open_port` turns the ways opening fails into one-line `HardwareError` messages, and on
+Linux reads the USB adapter's latency timer and warns (with the one-line fix) above 1 ms.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import errno
+import glob
+import logging
+import os
+import select
+import time
+from collections.abc import Callable, Iterator
+from pathlib import Path
+
+import serial
+from dynamixel_sdk import PortHandler
+
+from hardware.driver import wire
+from hardware.errors import HardwareError
+
+log = logging.getLogger("hardware.driver")
+
+# Rates X-series servos can be set to (Baud Rate register 0..7), plus the SDK's own list.
+DYNAMIXEL_BAUDS = (9600, 57600, 115200, 1_000_000, 2_000_000, 3_000_000, 4_000_000, 4_500_000)
+SDK_BAUDS = (
+    9600,
+    19200,
+    38400,
+    57600,
+    115200,
+    230400,
+    460800,
+    500000,
+    576000,
+    921600,
+    1000000,
+    1152000,
+    2000000,
+    2500000,
+    3000000,
+    3500000,
+    4000000,
+)
+SUPPORTED_BAUDS = tuple(sorted(set(DYNAMIXEL_BAUDS) | set(SDK_BAUDS)))
+
+USB_SERIAL_SYSFS = Path("/sys/bus/usb-serial/devices")
+DEFAULT_MARGIN_S = 0.003  # host scheduling + servo processing, on top of the wire time
+
+
+class TimedPortHandler(PortHandler):
+    """`PortHandler` whose timeouts come from the wire math (see module docstring)."""
+
+    def __init__(
+        self,
+        port_name: str,
+        *,
+        latency_s: float = 0.0,
+        margin_s: float = DEFAULT_MARGIN_S,
+        return_delay_s: float = 500e-6,
+    ) -> None:
+        super().__init__(port_name)
+        self.latency_s = latency_s  # USB adapter latency timer (0 for a pty or native UART)
+        self.margin_s = margin_s
+        self.return_delay_s = return_delay_s  # factory default until configure sets 0
+        self.expected_replies = 1  # status packets the next read waits for (group reads: n)
+        self._last_tx_bytes = 0
+        self._fd: int | None = None
+        self.timeouts = 0  # packet timeouts that fired (any read)
+
+    # -- clock: monotonic, in the SDK's milliseconds ----------------------------------
+    def getCurrentTime(self) -> float:
+        return time.monotonic_ns() / 1e6
+
+    # -- timeouts ----------------------------------------------------------------------
+    def timeout_s(self, reply_bytes: int, replies: int | None = None) -> float:
+        """Time to wait for ``reply_bytes`` after the last instruction was handed to the OS."""
+        n = self.expected_replies if replies is None else replies
+        bt = wire.byte_time_s(self.baudrate)
+        return (
+            (self._last_tx_bytes + reply_bytes) * bt
+            + n * self.return_delay_s
+            + 2.0 * self.latency_s
+            + self.margin_s
+        )
+
+    def setPacketTimeout(self, packet_length: int) -> None:
+        self.packet_start_time = self.getCurrentTime()
+        self.packet_timeout = self.timeout_s(packet_length) * 1e3
+
+    def setPacketTimeoutMillis(self, msec: float) -> None:
+        self.packet_start_time = self.getCurrentTime()
+        self.packet_timeout = msec
+
+    def isPacketTimeout(self) -> bool:
+        if self.getCurrentTime() - self.packet_start_time > self.packet_timeout:
+            self.packet_timeout = 0
+            self.timeouts += 1
+            return True
+        return False
+
+    @contextlib.contextmanager
+    def expecting(self, replies: int) -> Iterator[None]:
+        """Size the next timeout for ``replies`` status packets (each after its delay)."""
+        old, self.expected_replies = self.expected_replies, max(1, replies)
+        try:
+            yield
+        finally:
+            self.expected_replies = old
+
+    # -- bytes -------------------------------------------------------------------------
+    def writePort(self, packet) -> int:
+        self._last_tx_bytes = len(packet)
+        return self.ser.write(bytes(packet))
+
+    def readPort(self, length: int) -> bytes:
+        data = self.ser.read(length)
+        if data or self._fd is None or self.packet_timeout <= 0:
+            return data
+        remaining_ms = self.packet_timeout - (self.getCurrentTime() - self.packet_start_time)
+        if remaining_ms > 0:
+            # Wake on the first byte, or when the packet timeout is due: no busy spin.
+            select.select([self._fd], [], [], min(remaining_ms, 50.0) / 1e3)
+            data = self.ser.read(length)
+        return data
+
+    def reset(self) -> None:
+        """Make the port usable after an interrupted transaction (Ctrl+C mid-packet)."""
+        self.is_using = False
+        self.packet_timeout = 0
+        if self.ser is not None and self.is_open:
+            with contextlib.suppress(Exception):
+                self.ser.reset_input_buffer()
+
+    # -- opening -----------------------------------------------------------------------
+    def getCFlagBaud(self, baudrate: int) -> int:
+        return baudrate if baudrate in SUPPORTED_BAUDS else -1
+
+    def setupPort(self, cflag_baud: int) -> bool:
+        if self.is_open:
+            self.closePort()
+        # exclusive: a second program on the same adapter garbles both; say "busy" instead.
+        self.ser = serial.Serial(
+            port=self.port_name,
+            baudrate=self.baudrate,
+            bytesize=serial.EIGHTBITS,
+            timeout=0,
+            exclusive=True,
+        )
+        self.is_open = True
+        self.ser.reset_input_buffer()
+        self.tx_time_per_byte = (1000.0 / self.baudrate) * 10.0
+        try:
+            self._fd = self.ser.fileno()
+        except Exception:  # not a file-descriptor port: fall back to polling
+            self._fd = None
+        return True
+
+    def closePort(self) -> None:
+        if self.ser is not None:
+            self.ser.close()
+        self.is_open = False
+        self._fd = None
+
+
+def candidate_ports() -> list[str]:
+    """Serial devices a Dynamixel adapter usually appears as (U2D2/FTDI, CDC-ACM boards)."""
+    found = sorted(glob.glob("/dev/ttyUSB*")) + sorted(glob.glob("/dev/ttyACM*"))
+    found += sorted(glob.glob("/dev/serial/by-id/*"))
+    return found
+
+
+def _candidates_hint() -> str:
+    found = candidate_ports()
+    if found:
+        return f"serial devices present: {', '.join(found[:6])}"
+    return "no /dev/ttyUSB* or /dev/ttyACM* present: is the adapter plugged in?"
+
+
+def usb_latency_timer_s(port: str, sysfs: Path = USB_SERIAL_SYSFS) -> tuple[float | None, Path]:
+    """The USB-serial adapter's latency timer (s) from sysfs, or None when there is none."""
+    name = os.path.basename(os.path.realpath(port))
+    path = Path(sysfs) / name / "latency_timer"
+    try:
+        return int(path.read_text().strip()) / 1e3, path
+    except (OSError, ValueError):
+        return None, path
+
+
+def latency_warning(port: str, sysfs: Path = USB_SERIAL_SYSFS) -> str | None:
+    """The warning to print when the adapter's latency timer is above 1 ms, else None."""
+    latency, path = usb_latency_timer_s(port, sysfs)
+    if latency is None or latency <= 0.001:
+        return None
+    cap = 1.0 / (2 * latency)
+    return (
+        f"{port}: USB latency timer is {latency * 1e3:.0f} ms, which caps the loop near "
+        f"{cap:.0f} Hz; fix: echo 1 | sudo tee {path}"
+    )
+
+
+PortFactory = Callable[[str], PortHandler]
+
+
+def open_port(
+    name: str,
+    baud: int,
+    *,
+    port_factory: PortFactory | None = None,
+    margin_s: float = DEFAULT_MARGIN_S,
+    sysfs: Path = USB_SERIAL_SYSFS,
+) -> PortHandler:
+    """Open ``name`` at ``baud`` or raise a one-line `HardwareError` saying what to do."""
+    if baud not in SUPPORTED_BAUDS:
+        raise HardwareError(
+            f"baud {baud} is not a rate the servos use; pick one of "
+            f"{', '.join(str(b) for b in DYNAMIXEL_BAUDS)}"
+        )
+    if not os.path.exists(name):
+        raise HardwareError(f"serial port {name}: no such device; {_candidates_hint()}")
+    latency, _ = usb_latency_timer_s(name, sysfs)
+    if port_factory is None:
+        port: PortHandler = TimedPortHandler(name, latency_s=latency or 0.0, margin_s=margin_s)
+    else:
+        port = port_factory(name)
+    try:
+        ok = port.setBaudRate(baud)
+    except serial.SerialException as exc:
+        raise HardwareError(_open_error(name, exc)) from None
+    except OSError as exc:
+        raise HardwareError(_open_error(name, exc)) from None
+    if not ok:
+        raise HardwareError(f"serial port {name}: could not set {baud} baud")
+    warning = latency_warning(name, sysfs)
+    if warning:
+        log.warning(warning)
+    return port
+
+
+def _open_error(name: str, exc: BaseException) -> str:
+    code = getattr(exc, "errno", None)
+    text = str(exc)
+    if code == errno.ENOENT:
+        return f"serial port {name}: no such device; {_candidates_hint()}"
+    if code in (errno.EACCES, errno.EPERM) or "Permission denied" in text:
+        return (
+            f"serial port {name}: permission denied; join the dialout group: "
+            "sudo usermod -aG dialout $USER, then log out and back in"
+        )
+    if code in (errno.EBUSY, errno.EAGAIN) or "exclusively lock" in text or "busy" in text:
+        return (
+            f"serial port {name}: busy, another program has it open (Dynamixel Wizard, "
+            f"another puppet run?); `fuser {name}` names it"
+        )
+    return f"serial port {name}: cannot open ({text})"
+
+
+def wrong_baud_hint(port: str, baud: int) -> str:
+    """What to suggest when nothing answers: most often the servos run at another baud."""
+    return (
+        f"nothing answers on {port} at {baud} baud; check power and wiring, or find the "
+        f"servos' baud with: puppet scan --port {port} --baud 57600 1000000 2000000 4000000"
+    )
