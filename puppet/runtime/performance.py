@@ -108,38 +108,15 @@ class StopRequest:
             self._previous.clear()
 
 
-def joint_names_in(value: Any, table: JointTable) -> list[str]:
-    """Joint names out of the driver's failure / hardware-error reports, whatever their form.
-
-    The driver reports by joint name; ids are translated for robustness.
-    """
+def hardware_error_names(value: Any) -> dict[str, str]:
+    """The driver's latched hardware errors ``{joint: [names]}`` as ``{joint: "a, b"}``."""
     if not value:
-        return []
-    items: Sequence[Any] = list(value.keys()) if isinstance(value, dict) else list(value)
-    names = []
-    id_to_name = {int(i): n for i, n in zip(table.ids, table.names, strict=True)}
-    for item in items:
-        name = getattr(item, "joint", None) or getattr(item, "name", None) or item
-        if isinstance(name, (int, np.integer)) and int(name) in id_to_name:
-            name = id_to_name[int(name)]
-        names.append(str(name))
-    return names
-
-
-def hardware_error_text(value: Any, name: str) -> str:
-    """What a hardware error report says about one joint (for messages and stats)."""
-    if isinstance(value, dict):
-        v = value.get(name)
-        if isinstance(v, (list, tuple)):
-            return ", ".join(str(x) for x in v)
-        return str(v)
-    for item in value or ():
-        if (getattr(item, "joint", None) or getattr(item, "name", None)) == name:
-            errors = getattr(item, "errors", None) or getattr(item, "error", None)
-            if isinstance(errors, (list, tuple)):
-                return ", ".join(str(x) for x in errors)
-            return str(errors if errors is not None else item)
-    return "hardware error"
+        return {}
+    return {
+        str(k): ", ".join(map(str, v)) if isinstance(v, (list, tuple)) else str(v)
+        for k, v in dict(value).items()
+        if v
+    }
 
 
 class Performance:
@@ -194,20 +171,17 @@ class Performance:
 
     def _check_faults(self, result: Any) -> None:
         names = self.table.names
-        failed = set(joint_names_in(getattr(result, "failures", None), self.table))
-        for i, n in enumerate(names):
-            self._silent[i] = self._silent[i] + 1 if n in failed else 0
-        hw = getattr(result, "hardware_errors", None)
-        hw_names = set(joint_names_in(hw, self.table))
+        unread = ~np.isfinite(np.asarray(result.present_rad, dtype=float))
+        self._silent = np.where(unread, self._silent + 1, 0)
+        hw = hardware_error_names(getattr(result, "hardware_errors", None))
         new: list[str] = []
         for i, n in enumerate(names):
             if self._faulted[i]:
                 continue
             sid = int(self.table.ids[i])
-            if n in hw_names:
-                text = hardware_error_text(hw, n)
-                self.stats.add_hardware_error(n, sid, text)
-                new.append(f"{self.table.label(i)} reported a hardware error: {text}")
+            if n in hw:
+                self.stats.add_hardware_error(n, sid, hw[n])
+                new.append(f"{self.table.label(i)} reported a hardware error: {hw[n]}")
             elif self._silent[i] >= self.config.silent_cycles:
                 new.append(
                     f"{self.table.label(i)} stopped answering "
@@ -224,9 +198,8 @@ class Performance:
         self.stats.fault = message if previous is None else f"{previous}; {message}"
         healthy = int(np.count_nonzero(~self._faulted))
         if self.config.keep_going and healthy > 0:
-            newly = [n for n in names if n in self.stats.faulted_joints]
             with contextlib.suppress(HardwareError, OSError):
-                self.bus.set_torque(False, joints=newly)
+                self.bus.set_torque(False, joints=list(self.stats.faulted_joints))
             return
         self._fault_stop = True
         self.stats.exit_reason = "fault"
@@ -280,10 +253,12 @@ class Performance:
                 late_s=tick.late_s,
                 skipped=skip,
                 clamped=np.asarray(result.clamped, dtype=bool),
-                read_failures=len(joint_names_in(getattr(result, "failures", None), self.table)),
+                read_failures=int(not getattr(result, "read_ok", True)),
+                unread=~np.isfinite(present),
                 tracking_error_rad=float(err.max()) if err.size else 0.0,
             )
             self.stats.retries += int(getattr(result, "retries", 0) or 0)
+            self.stats.write_failures += int(not getattr(result, "write_ok", True))
             self.status.update(self.stats, "dance", self._telemetry())
 
     def _telemetry(self) -> dict[str, Any]:

@@ -43,6 +43,7 @@ class RunStats:
     _late_us: list[float] = field(default_factory=list)
     _clamps: np.ndarray | None = None
     _ik_clamps: np.ndarray | None = None
+    _missed: np.ndarray | None = None
     wall_ns: dict[str, int] = field(default_factory=dict)
     cpu_ns: dict[str, int] = field(default_factory=dict)
     telemetry: dict[str, Any] = field(default_factory=dict)
@@ -51,6 +52,7 @@ class RunStats:
         n = len(self.joints)
         self._clamps = np.zeros(n, dtype=np.int64)
         self._ik_clamps = np.zeros(n, dtype=np.int64)
+        self._missed = np.zeros(n, dtype=np.int64)
 
     # --- per cycle ---------------------------------------------------------------------
     def cycle(
@@ -61,8 +63,9 @@ class RunStats:
         clamped: np.ndarray | Sequence[bool] | None = None,
         read_failures: int = 0,
         tracking_error_rad: float = 0.0,
+        unread: np.ndarray | None = None,
     ) -> None:
-        """Count one streamed frame."""
+        """Count one streamed frame (``read_failures``: cycles with a servo left unread)."""
         self.frames += 1
         if self.first_t_s is None:
             self.first_t_s = t_s
@@ -72,6 +75,8 @@ class RunStats:
         self.read_failures += read_failures
         if clamped is not None:
             self._clamps += np.asarray(clamped, dtype=bool)
+        if unread is not None:
+            self._missed += np.asarray(unread, dtype=bool)
         if tracking_error_rad > self.tracking_error_rad_max:
             self.tracking_error_rad_max = float(tracking_error_rad)
 
@@ -114,6 +119,11 @@ class RunStats:
         return {j: int(c) for j, c in zip(self.joints, self._clamps, strict=True)}
 
     @property
+    def missed_reads(self) -> dict[str, int]:
+        assert self._missed is not None
+        return {j: int(c) for j, c in zip(self.joints, self._missed, strict=True)}
+
+    @property
     def ik_clamps(self) -> dict[str, int]:
         assert self._ik_clamps is not None
         return {j: int(c) for j, c in zip(self.joints, self._ik_clamps, strict=True)}
@@ -136,6 +146,7 @@ class RunStats:
             "jitter_us_max": round(max(self._late_us, default=0.0), 1),
             "overruns": self.overruns,
             "read_failures": self.read_failures,
+            "missed_reads": self.missed_reads,
             "write_failures": self.write_failures,
             "retries": self.retries,
             "clamps": self.clamps,

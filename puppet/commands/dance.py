@@ -1,0 +1,97 @@
+"""`puppet dance`: generate a dance live and stream it to the puppet's servos.
+
+The simulation runs frame by frame while dancing (never precomputed), each frame goes
+through the IK mapper and the driver at the loop rate. Without --port the servos are the
+emulated bus (with wire timing): a dry run through the same code as real hardware.
+"""
+
+from __future__ import annotations
+
+import argparse
+
+from puppet.runtime import outputs
+from puppet.runtime.performance import Performance, PerformanceConfig
+from puppet.runtime.rig import add_bus_arguments, add_output_arguments, check_rate, open_rig
+from puppet.runtime.sources import LiveSimulationSource
+from puppet.runtime.status import StatusLine
+from puppet.runtime.take import TakeWriter
+
+NAME = "dance"
+HELP = "dance a verb or model on the puppet (on the emulated bus unless --port is given)"
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("source", metavar="NAME|MODEL.toml", help="built-in verb or model file")
+    add_bus_arguments(parser)
+    parser.add_argument(
+        "--duration", metavar="S", type=float, default=0.0, help="seconds (0: until Ctrl+C)"
+    )
+    parser.add_argument("--tempo", metavar="BPM", type=float, help="tempo of a built-in verb")
+    parser.add_argument(
+        "--quality", metavar="Q", action="append", default=[], help="movement quality (repeat)"
+    )
+    parser.add_argument(
+        "--set", metavar="K=V", action="append", default=[], help="set a model parameter"
+    )
+    add_output_arguments(parser)
+    parser.add_argument(
+        "--animate", metavar="OUT.gif", help="render what the servos did beside the reference"
+    )
+
+
+def run(args: argparse.Namespace) -> int:
+    from puppet.ik import IKMapper
+    from sim.engine import Simulation
+    from sim.model import load_model
+
+    rate = check_rate(args.rate)
+    if args.duration < 0:
+        from puppet.errors import PuppetError
+
+        raise PuppetError(f"--duration {args.duration:g}: must be 0 (until Ctrl+C) or more")
+    outputs.check_output_paths(args)
+    overrides = outputs.parse_sets(args.set)
+    model = load_model(
+        args.source, overrides=overrides or None, tempo=args.tempo, quality=tuple(args.quality)
+    )
+    info = {
+        "kind": "simulation",
+        "model": str(args.source),
+        "parameters": overrides,
+        "tempo": args.tempo,
+        "quality": list(args.quality),
+    }
+    recorder = None
+    if args.animate:
+        from puppet.runtime.animate import Recorder
+
+        recorder = Recorder()
+    with open_rig(args.port, args.baud, args.puppet, args.calibration, rate) as rig:
+        mapper = IKMapper(rig.description)
+        source = LiveSimulationSource(Simulation(model), mapper, rig.joint_names, rate, info)
+        take = None
+        if args.record:
+            meta = outputs.take_meta(rig, rate, info)
+            take = TakeWriter(args.record, rig.joint_names, meta, force=args.force).open()
+        config = PerformanceConfig(
+            rate_hz=rate,
+            duration_s=args.duration or None,
+            hold=args.hold,
+            ramp_speed_rad_s=args.ramp_speed,
+            keep_going=args.keep_going,
+        )
+        perf = Performance(
+            rig.bus,
+            rig.joints,
+            source,
+            rig.rest_pose,
+            config,
+            take=take,
+            status=StatusLine(),
+            on_cycle=recorder.on_cycle if recorder else None,
+        )
+        stats = perf.run()
+    code = outputs.finish(stats, args)
+    if recorder is not None:
+        recorder.render(args.animate, rig, rate)
+    return code

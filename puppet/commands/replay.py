@@ -1,0 +1,157 @@
+"""`puppet replay`: play a recorded take (or a simulated particle trajectory) on the puppet.
+
+The take is validated against the puppet before anything moves: same puppet and joints
+(refused otherwise), goals inside the calibrated limits (refused otherwise), the same
+calibration checksum (a warning: angles are in radians, so a new calibration still
+replays the same movement). It is resampled to the loop rate, honours --speed and --loop,
+and ramps in and out like a dance.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from puppet.errors import PuppetError
+from puppet.runtime import outputs
+from puppet.runtime.performance import Performance, PerformanceConfig
+from puppet.runtime.rig import add_bus_arguments, add_output_arguments, check_rate, open_rig
+from puppet.runtime.sources import ArraySource
+from puppet.runtime.status import StatusLine
+from puppet.runtime.take import Take, TakeWriter, is_take, read_take
+
+NAME = "replay"
+HELP = "replay a take (or a `puppet simulate --out` trajectory) on the puppet"
+
+LIMIT_SLACK_RAD = 1e-6
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("take", metavar="TAKE.csv", help="a take, or a particle trajectory")
+    parser.add_argument("--speed", metavar="X", type=float, default=1.0, help="playback speed")
+    parser.add_argument("--loop", metavar="N", type=int, default=1, help="play N times")
+    add_bus_arguments(parser)
+    add_output_arguments(parser)
+
+
+def validate_take(take: Take, rig, strict_checksum: bool = False) -> list[str]:
+    """Refuse a take the puppet cannot play; return warnings for what it can."""
+    where = str(take.path)
+    warnings: list[str] = []
+    puppet = take.meta.get("puppet")
+    if puppet is not None and puppet != rig.puppet_name:
+        raise PuppetError(
+            f"{where}: take was recorded on puppet {puppet!r}, not {rig.puppet_name!r}; "
+            f"pass --puppet for {puppet!r} to replay it"
+        )
+    missing = [j for j in rig.joint_names if j not in take.joints]
+    if missing:
+        raise PuppetError(
+            f"{where}: take has no joint {', '.join(missing[:4])}"
+            f"{'...' if len(missing) > 4 else ''} of puppet {rig.puppet_name!r}"
+        )
+    extra = [j for j in take.joints if j not in rig.joint_names]
+    if extra:
+        raise PuppetError(
+            f"{where}: take drives joints {', '.join(extra[:4])} that puppet "
+            f"{rig.puppet_name!r} does not have"
+        )
+    for joint in rig.joints:
+        col = take.goal[:, take.joints.index(joint.name)]
+        low = col < joint.min_rad - LIMIT_SLACK_RAD
+        high = col > joint.max_rad + LIMIT_SLACK_RAD
+        if low.any() or high.any():
+            k = int(np.argmax(low | high))
+            raise PuppetError(
+                f"{where}: goal.{joint.name} = {col[k]:.4f} rad at t = {take.t[k]:.3f} s is "
+                f"outside the calibrated limits [{joint.min_rad:.4f}, {joint.max_rad:.4f}]"
+            )
+    checksum = take.meta.get("calibration_checksum")
+    if checksum and checksum != rig.calibration_checksum:
+        text = (
+            f"{where}: take was recorded with another calibration "
+            f"(checksum {str(checksum)[:12]}..., now {rig.calibration_checksum[:12]}...)"
+        )
+        if strict_checksum:
+            raise PuppetError(text)
+        warnings.append(text + "; replaying the same joint angles")
+    if not take.complete:
+        warnings.append(f"{where}: take was cut short (no end line); replaying what it holds")
+    return warnings
+
+
+def _trajectory_goals(path: Path, rig) -> tuple[np.ndarray, np.ndarray, list[str], dict]:
+    """A particle trajectory through the IK mapper: (t, goals, joint names, source info)."""
+    from puppet.ik import IKMapper
+    from sim.trajectory import Trajectory
+
+    traj = Trajectory.load(path)
+    landmarks = traj.landmark_positions()
+    if not landmarks:
+        raise PuppetError(f"{path}: trajectory has no landmarks to map onto the puppet")
+    mapper = IKMapper(rig.description)
+    first = {k: np.asarray(v)[0] for k, v in landmarks.items()}
+    mapper.reset(first)
+    goals = np.asarray(mapper.map_trajectory(landmarks), dtype=float)
+    info = {"kind": "trajectory", "file": str(path), "meta": getattr(traj, "meta", {})}
+    return np.asarray(traj.t, dtype=float), goals, list(mapper.joint_names), info
+
+
+def run(args: argparse.Namespace) -> int:
+    rate = check_rate(args.rate)
+    path = Path(args.take)
+    if not path.exists():
+        raise PuppetError(f"{path}: no such take or trajectory file")
+    if args.record and Path(args.record).resolve() == path.resolve():
+        raise PuppetError(f"--record {args.record}: is the take being replayed; choose another")
+    if not (args.speed > 0):
+        raise PuppetError(f"--speed {args.speed:g}: must be a positive number")
+    if args.loop < 1:
+        raise PuppetError(f"--loop {args.loop}: must be 1 or more")
+    outputs.check_output_paths(args)
+    take = read_take(path) if is_take(path) else None
+    with open_rig(args.port, args.baud, args.puppet, args.calibration, rate) as rig:
+        if take is not None:
+            for w in validate_take(take, rig):
+                print(f"puppet replay: warning: {w}", file=sys.stderr)
+            t, goals, names = take.t, take.goal, take.joints
+            info = {
+                "kind": "take",
+                "file": str(path),
+                "speed": args.speed,
+                "loop": args.loop,
+                "recorded": take.meta.get("source", {}),
+            }
+        else:
+            t, goals, names, info = _trajectory_goals(path, rig)
+            info.update(speed=args.speed, loop=args.loop)
+        source = ArraySource(
+            t,
+            goals,
+            names,
+            rig.joint_names,
+            rate,
+            speed=args.speed,
+            loop=args.loop,
+            ramp_speed_rad_s=args.ramp_speed,
+            info=info,
+            what=str(path),
+        )
+        writer = None
+        if args.record:
+            meta = outputs.take_meta(rig, rate, info)
+            writer = TakeWriter(args.record, rig.joint_names, meta, force=args.force).open()
+        config = PerformanceConfig(
+            rate_hz=rate,
+            hold=args.hold,
+            ramp_speed_rad_s=args.ramp_speed,
+            keep_going=args.keep_going,
+        )
+        perf = Performance(
+            rig.bus, rig.joints, source, rig.rest_pose, config, take=writer, status=StatusLine()
+        )
+        stats = perf.run()
+    return outputs.finish(stats, args)

@@ -1,0 +1,80 @@
+"""What a performance leaves behind: take metadata, the stats file, the summary, exit codes.
+
+Exit status: 0 completed, 130 interrupted (Ctrl+C), 1 a servo fault stopped the puppet,
+2 bad input (raised as errors before anything moves).
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+from pathlib import Path
+from typing import Any
+
+from puppet.errors import PuppetError
+from puppet.runtime.stats import RunStats, write_stats
+from puppet.runtime.status import format_summary
+from puppet.runtime.take import TakeWriter
+
+EXIT_CODES = {"completed": 0, "interrupted": 130, "fault": 1}
+
+
+def parse_sets(items: list[str] | None) -> dict[str, float]:
+    """``--set K=V`` values as floats (a model's ``[params]``)."""
+    out: dict[str, float] = {}
+    for item in items or []:
+        key, sep, value = item.partition("=")
+        if not sep or not key.strip():
+            raise PuppetError(f"--set {item!r}: expected NAME=VALUE, e.g. --set stiffness=400")
+        try:
+            number = float(value)
+        except ValueError:
+            raise PuppetError(f"--set {item!r}: value {value!r} is not a number") from None
+        if not math.isfinite(number):
+            raise PuppetError(f"--set {item!r}: value must be finite")
+        out[key.strip()] = number
+    return out
+
+
+def check_output_paths(args: Any) -> None:
+    """Refuse, before anything moves, outputs that cannot be written."""
+    if getattr(args, "record", None):
+        TakeWriter.check_writable(args.record, getattr(args, "force", False))
+    for name in ("stats", "animate"):
+        value = getattr(args, name, None)
+        if value:
+            p = Path(value)
+            parent = p.parent if str(p.parent) else Path(".")
+            if not parent.is_dir():
+                raise PuppetError(f"--{name} {p}: folder {parent} does not exist")
+            if p.is_dir():
+                raise PuppetError(f"--{name} {p}: is a directory")
+    record, stats = getattr(args, "record", None), getattr(args, "stats", None)
+    if record and stats and Path(record).resolve() == Path(stats).resolve():
+        raise PuppetError("--record and --stats name the same file")
+
+
+def take_meta(rig: Any, rate_hz: float, source: dict[str, Any]) -> dict[str, Any]:
+    return {
+        "puppet": rig.puppet_name,
+        "puppet_source": str(getattr(rig.description, "source", "")),
+        "calibration": str(rig.calibration_path) if rig.calibration_path else None,
+        "calibration_checksum": rig.calibration_checksum,
+        "rate_hz": rate_hz,
+        "units": {"t": "s", "goal": "rad", "present": "rad"},
+        "t": "cycle deadline from the start of the stream; missed cycles leave gaps",
+        "goal": "goal as sent to the servo (after clamping and the step limit)",
+        "source": source,
+        "port": "emulated" if rig.emulator is not None else rig.port,
+        "baud": rig.baud,
+    }
+
+
+def finish(stats: RunStats, args: Any, stream: Any = None) -> int:
+    """Write --stats, print the summary, return the exit status."""
+    if getattr(args, "stats", None):
+        write_stats(args.stats, stats)
+    print(format_summary(stats), file=stream or sys.stdout)
+    if stats.fault:
+        print(f"puppet {args.command}: {stats.fault}", file=sys.stderr)
+    return EXIT_CODES.get(stats.exit_reason, 1)

@@ -1,0 +1,161 @@
+"""The rig: the puppet's description and calibration, and a bus to its servos.
+
+Without a port the rig starts the emulated bus for the puppet's servos (with wire timing)
+and drives it through exactly the same driver code as real servos: the dry run.
+Shared by `puppet dance`, `puppet replay` and `puppet record` so their bus options and
+start-up checks are the same.
+"""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import hashlib
+from collections.abc import Iterator
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from hardware.joints import JointServo
+from puppet.errors import PuppetError
+
+DEFAULT_BAUD = 1_000_000
+DEFAULT_RATE_HZ = 100.0
+
+
+def add_bus_arguments(parser: argparse.ArgumentParser) -> None:
+    """--port, --baud, --rate, --puppet, --calibration."""
+    parser.add_argument(
+        "--port", metavar="DEV", help="serial device of the servo bus (default: emulated bus)"
+    )
+    parser.add_argument(
+        "--baud", metavar="BPS", type=int, default=DEFAULT_BAUD, help="bus speed (1000000)"
+    )
+    parser.add_argument(
+        "--rate", metavar="HZ", type=float, default=DEFAULT_RATE_HZ, help="loop rate (100)"
+    )
+    parser.add_argument("--puppet", metavar="FILE", default="dancer", help="puppet description")
+    parser.add_argument(
+        "--calibration", metavar="FILE", help="calibration file (default: the puppet's own)"
+    )
+
+
+def add_output_arguments(parser: argparse.ArgumentParser, hold: bool = True) -> None:
+    """--record, --force, --stats, --hold, --keep-going, --ramp-speed."""
+    parser.add_argument("--record", metavar="TAKE.csv", help="record the performance as a take")
+    parser.add_argument(
+        "--force", action="store_true", help="replace an existing --record or --stats file"
+    )
+    parser.add_argument("--stats", metavar="FILE.json", help="write loop statistics as JSON")
+    if hold:
+        parser.add_argument(
+            "--hold", action="store_true", help="keep torque on at the rest pose after the stop"
+        )
+        parser.add_argument(
+            "--keep-going",
+            action="store_true",
+            help="when a servo faults, make it limp and keep dancing on the others",
+        )
+        parser.add_argument(
+            "--ramp-speed",
+            metavar="RAD_S",
+            type=float,
+            default=1.0,
+            help="peak joint speed of the start and stop ramps (1.0 rad/s)",
+        )
+
+
+def check_rate(rate_hz: float) -> float:
+    if not (rate_hz > 0 and rate_hz <= 2000):
+        raise PuppetError(f"--rate {rate_hz:g}: must be between 0 and 2000 Hz")
+    return float(rate_hz)
+
+
+def file_checksum(path: str | Path) -> str:
+    """SHA-256 of a file's bytes (how takes name the calibration they were made with)."""
+    return hashlib.sha256(Path(path).read_bytes()).hexdigest()
+
+
+@dataclass
+class Rig:
+    """What a performance needs: the puppet, its calibrated joints and an open bus."""
+
+    description: Any
+    joints: list[JointServo]
+    calibration_path: Path | None
+    calibration_checksum: str
+    bus: Any
+    port: str
+    baud: int
+    emulator: Any = None
+    info: dict[str, Any] = field(default_factory=dict)
+
+    @property
+    def joint_names(self) -> list[str]:
+        return [j.name for j in self.joints]
+
+    @property
+    def rest_pose(self) -> np.ndarray:
+        """The description's rest pose in bus (calibration) joint order."""
+        rest = dict(zip(self.description.joint_names, self.description.rest, strict=True))
+        return np.array([rest[n] for n in self.joint_names], dtype=float)
+
+    @property
+    def puppet_name(self) -> str:
+        return str(getattr(self.description, "name", "puppet"))
+
+
+def load_puppet_and_calibration(
+    puppet: str | Path, calibration: str | Path | None
+) -> tuple[Any, list[JointServo], Path | None, str]:
+    """The description, the calibrated joints (in description order), the file, checksum."""
+    from puppet import calibration as cal
+    from puppet.description import load_description
+
+    description = load_description(puppet)
+    path = Path(calibration) if calibration else cal.default_calibration_path(description)
+    if calibration and not path.exists():
+        raise PuppetError(f"{path}: no such calibration file")
+    loaded = cal.load_calibration(path, description)
+    joints = list(loaded.joints)
+    checksum = loaded.checksum
+    return description, joints, path, checksum
+
+
+@contextlib.contextmanager
+def open_rig(
+    port: str | None,
+    baud: int = DEFAULT_BAUD,
+    puppet: str | Path = "dancer",
+    calibration: str | Path | None = None,
+    rate_hz: float = DEFAULT_RATE_HZ,
+    emulator_options: dict[str, Any] | None = None,
+) -> Iterator[Rig]:
+    """Open (and verify, configure) the bus; yield the rig; close everything on exit."""
+    from hardware.driver import ServoBus
+
+    description, joints, cal_path, checksum = load_puppet_and_calibration(puppet, calibration)
+    with contextlib.ExitStack() as stack:
+        emulator = None
+        if port is None:
+            from hardware.emulator import EmulatedBus
+            from puppet.calibration import emulator_servos
+
+            options = {"baud": baud, "wire_time": True, **(emulator_options or {})}
+            emulator = stack.enter_context(EmulatedBus(emulator_servos(cal_path), **options))
+            port = emulator.port
+        bus = stack.enter_context(ServoBus(port, baud, joints, rate_hz=rate_hz))
+        bus.verify()
+        bus.configure()
+        yield Rig(
+            description=description,
+            joints=joints,
+            calibration_path=cal_path,
+            calibration_checksum=checksum,
+            bus=bus,
+            port=str(port),
+            baud=baud,
+            emulator=emulator,
+        )
