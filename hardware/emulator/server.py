@@ -1,0 +1,608 @@
+"""The emulated bus process: a pty master, a Protocol 2.0 servo chain, a control channel.
+
+One loop, one thread: `select` on the pty master and the control socket with a timeout of
+a few milliseconds, so the servos' clocks (motion, Bus Watchdog, scripted hand moves,
+scheduled faults) advance with or without traffic. The client (dynamixel-sdk on pyserial)
+opens the pty slave like any serial port.
+
+Line speed: the client's baud rate is read from the pty with the TCGETS2 ioctl (exact
+bits per second, custom rates too) on every incoming chunk; a servo hears and answers only
+packets sent at its own Baud Rate register's speed.
+
+Timing (``wire_time``):
+- off (default): replies are written as soon as the instruction is decoded; Return Delay
+  Time is *not* waited (it would only slow the tests down). Fault latency still applies.
+- on: every byte takes 10 bits at the line baud; a reply is written to the pty when its
+  last byte would have arrived: end of instruction + that servo's Return Delay Time +
+  reply bytes. SYNC_READ/BULK_READ replies follow each other, each after its servo's
+  delay; a FAST_SYNC_READ/FAST_BULK_READ reply waits the first servo's delay once
+  (unverified on hardware). The bus is half duplex: an instruction cannot start before
+  the previous reply has finished.
+
+Inter-byte gap: a partial packet left waiting longer than ``gap_s`` is dropped when more
+bytes arrive (a servo drops an instruction with a gap over about 1.5 ms). Default 1.5 ms
+with wire_time, 20 ms without: the SDK writes each packet in one call, so a real gap
+only happens when a test or a broken client makes one, and a loaded machine must not make
+normal traffic flaky.
+
+Replies and the Status Return Level: PING is always answered; READ and the sync/bulk reads
+when SRL >= 1; everything else when SRL = 2. Broadcast (0xFE) gets no reply except PING
+and the reads. ACTION is never answered (the SDK does not read a reply to it). A READ
+that fails (Access Error) still carries zeros of the requested length, because the SDK
+indexes the data it asked for without checking.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import fcntl
+import heapq
+import json
+import os
+import random
+import select
+import signal
+import socket
+import struct
+import termios
+import time
+import tty
+from collections import Counter, deque
+from collections.abc import Iterable
+
+from hardware.control_table import load_table
+from hardware.emulator.servo import Servo
+from hardware.emulator.specs import FaultSpec, ServoSpec, parse_faults
+from hardware.emulator.trace import TraceWriter
+from hardware.errors import HardwareError
+from hardware.protocol import (
+    BROADCAST_ID,
+    ErrorNumber,
+    Instruction,
+    Packet,
+    build_fast_status,
+    build_status,
+    decode,
+)
+
+TICK_S = 0.005
+SPIN_S = 0.0008  # busy-wait the last stretch before a timed reply (select is too coarse)
+HISTORY_MAX = 200_000
+TCGETS2 = 0x802C542A  # Linux <asm-generic/ioctls.h>, struct termios2 is 44 bytes
+_TERMIOS2 = struct.Struct("36xII")
+
+I = Instruction
+_READS = {I.READ, I.SYNC_READ, I.FAST_SYNC_READ, I.BULK_READ, I.FAST_BULK_READ}
+_U16 = struct.Struct("<H")
+
+
+def _u16(data: bytes, off: int) -> int:
+    return data[off] | (data[off + 1] << 8)
+
+
+def line_speed(fd: int) -> int:
+    """The client's baud rate as set on the pty (either end reports it)."""
+    try:
+        return _TERMIOS2.unpack(fcntl.ioctl(fd, TCGETS2, bytes(44)))[1]
+    except OSError:  # pragma: no cover - non-Linux fallback
+        speed = termios.tcgetattr(fd)[5]
+        for name in dir(termios):
+            if name.startswith("B") and name[1:].isdigit() and getattr(termios, name) == speed:
+                return int(name[1:])
+        return 0
+
+
+class BusServer:
+    """The chain of emulated servos behind one pty. See the module docstring."""
+
+    def __init__(
+        self,
+        servos: Iterable[ServoSpec],
+        baud: int = 1_000_000,
+        wire_time: bool = False,
+        faults: FaultSpec | str | None = None,
+        seed: int = 0,
+        trace: str | os.PathLike | None = None,
+        link: str | None = None,
+        gap_s: float | None = None,
+    ):
+        self.t0 = time.monotonic()
+        self.wire_time = wire_time
+        self.gap_s = gap_s if gap_s is not None else (0.0015 if wire_time else 0.02)
+        self.faults = parse_faults(faults)
+        self.rng = random.Random(seed)
+        self.history: dict[tuple[int, str], deque] = {}
+        self.servos: list[Servo] = []
+        for spec in servos:
+            table = load_table(spec.model)
+            regs = dict(spec.registers)
+            if "baud_rate" not in regs:
+                if baud not in table.info.baud_rates:
+                    raise HardwareError(
+                        f"servo {spec.id} ({spec.model}) cannot run at {baud} bps; "
+                        f"choose one of {table.info.baud_rates}"
+                    )
+                regs["baud_rate"] = table.info.baud_rates.index(baud)
+            self.servos.append(Servo(spec.model, spec.id, regs, self.t0, self._on_write))
+        self._index: dict[int, dict[int, list[Servo]]] | None = None
+        self.master, self.slave = os.openpty()
+        tty.setraw(self.slave)
+        attrs = termios.tcgetattr(self.slave)
+        speed = getattr(termios, f"B{baud}", None)
+        if speed is not None:
+            attrs[4] = attrs[5] = speed
+            termios.tcsetattr(self.slave, termios.TCSANOW, attrs)
+        os.set_blocking(self.master, False)
+        self.port = os.ttyname(self.slave)
+        self.link = link
+        if link:
+            with contextlib.suppress(FileNotFoundError):
+                os.unlink(link)
+            os.symlink(self.port, link)
+        self.trace = TraceWriter(trace, self.t0) if trace else None
+        self.buf = b""
+        self.last_rx = 0.0
+        self.bus_free = 0.0
+        self.pending: list[tuple[float, int, bytes]] = []
+        self._seq = 0
+        self.events: list[tuple[float, int, str]] = sorted(
+            (self.t0 + e.at_s, e.servo_id, e.event) for e in self.faults.events
+        )
+        self.counters: Counter = Counter()
+        self.per_instruction: Counter = Counter()
+        self.running = True
+
+    # --- bookkeeping ----------------------------------------------------------------------
+    def _on_write(self, servo: Servo, name: str, value: int, now: float) -> None:
+        key = (servo.id, name)
+        hist = self.history.get(key)
+        if hist is None:
+            hist = self.history[key] = deque(maxlen=HISTORY_MAX)
+        hist.append((now, value))
+        if name in ("id", "baud_rate"):
+            self._index = None
+
+    def index(self) -> dict[int, dict[int, list[Servo]]]:
+        """line baud -> ID -> servos answering there (rebuilt when an ID or baud changes)."""
+        if self._index is None:
+            idx: dict[int, dict[int, list[Servo]]] = {}
+            for s in self.servos:
+                if s.online and s.baud:
+                    idx.setdefault(s.baud, {}).setdefault(s.id, []).append(s)
+            self._index = idx
+        return self._index
+
+    def find(self, servo_id: int) -> Servo:
+        for s in self.servos:
+            if s.id == servo_id:
+                return s
+        ids = ", ".join(str(s.id) for s in self.servos)
+        raise HardwareError(f"no servo with ID {servo_id} on the emulated bus (IDs: {ids})")
+
+    # --- bytes in ---------------------------------------------------------------------------
+    def feed(self, data: bytes, now: float) -> None:
+        """Bytes from the client: resync, decode, answer."""
+        if self.buf and now - self.last_rx > self.gap_s:
+            self.counters["gap_drops"] += 1
+            if self.trace:
+                self.trace.event(now, f"gap: dropped partial packet {self.buf.hex(' ')}")
+            self.buf = b""
+        self.last_rx = now
+        buf = self.buf + data if self.buf else data
+        baud = 0
+        while buf:
+            step = decode(buf)
+            if step.consumed == 0:
+                break
+            if step.packet is not None:
+                raw = buf[: step.consumed]
+                if not baud:
+                    baud = line_speed(self.master)
+                self.handle(step.packet, step.error is None, raw, now, baud)
+            elif step.error:
+                self.counters[f"{step.error}_bytes"] += step.consumed
+            buf = buf[step.consumed :]
+        self.buf = buf
+
+    def handle(self, pkt: Packet, crc_ok: bool, raw: bytes, now: float, baud: int) -> None:
+        inst = pkt.instruction
+        if inst == I.STATUS:
+            return
+        self.counters["received"] += 1
+        if self.faults.drop and self.rng.random() < self.faults.drop:
+            self.counters["dropped"] += 1
+            if self.trace:
+                self.trace.packet(now, "rx", pkt, raw, "dropped (fault)")
+            return
+        try:
+            name = I(inst).name
+        except ValueError:
+            name = f"0x{inst:02X}"
+        self.per_instruction[name] += 1
+        if self.trace:
+            self.trace.packet(now, "rx", pkt, raw, "" if crc_ok else "CRC error")
+        group = self.index().get(baud, {})
+        if self.wire_time:
+            byte_s = 10.0 / baud if baud else 0.0
+            rx_end = max(now, self.bus_free) + len(raw) * byte_s
+        else:
+            rx_end = now
+        if not crc_ok:
+            self.counters["crc_errors"] += 1
+            replies = [
+                (s, build_status(s.id, ErrorNumber.CRC | s.error_byte))
+                for s in group.get(pkt.id, ())
+                if s.status_return_level == 2 or (s.status_return_level == 1 and inst in _READS)
+            ]
+            self.send(replies, rx_end, baud, now)
+            return
+        if pkt.id == BROADCAST_ID:
+            replies = self._broadcast(pkt, group, now)
+        else:
+            replies = []
+            for servo in group.get(pkt.id, ()):
+                servo.heard(now)
+                servo.advance(now)
+                reply = self._unicast(servo, pkt, now)
+                if reply is not None:
+                    replies.append((servo, reply))
+        if replies:
+            self.send(replies, rx_end, baud, now)
+
+    # --- instructions -------------------------------------------------------------------------
+    def _status(self, servo: Servo, error: int, data: bytes, inst: int) -> bytes | None:
+        srl = servo.status_return_level
+        if inst == I.PING or srl == 2 or (srl == 1 and inst in _READS):
+            return build_status(servo.id, error | servo.error_byte, data)
+        return None
+
+    def _unicast(self, servo: Servo, pkt: Packet, now: float) -> bytes | None:
+        inst, p = pkt.instruction, pkt.params
+        if inst == I.PING:
+            info = servo.info
+            return build_status(
+                servo.id, servo.error_byte, _U16.pack(info.model_number) + bytes((servo.mem[6],))
+            )
+        if inst == I.READ:
+            if len(p) != 4:
+                return self._status(servo, ErrorNumber.DATA_LENGTH, b"", inst)
+            length = _u16(p, 2)
+            error, data = servo.read_wire(_u16(p, 0), length)
+            return self._status(servo, error, data, inst)
+        if inst in (I.WRITE, I.REG_WRITE):
+            if len(p) < 3:
+                return self._status(servo, ErrorNumber.DATA_LENGTH, b"", inst)
+            addr, data = _u16(p, 0), p[2:]
+            if inst == I.WRITE:
+                error = servo.write_wire(addr, data, now)
+            else:
+                error, _ = servo.check_write(addr, data)
+                if not error:
+                    servo.registered = (addr, data)
+                    servo.mem[69] = 1
+            return self._status(servo, error, b"", inst)
+        if inst == I.ACTION:
+            self._action(servo, now)
+            return None
+        if inst == I.REBOOT:
+            reply = self._status(servo, 0, b"", inst)
+            servo.reboot(now)
+            return reply
+        if inst == I.FACTORY_RESET:
+            option = p[0] if p else 0xFF
+            if option not in (0x01, 0x02, 0xFF):
+                return self._status(servo, ErrorNumber.DATA_RANGE, b"", inst)
+            reply = self._status(servo, 0, b"", inst)
+            servo.factory_reset(option, now)
+            self._index = None
+            return reply
+        if inst == I.CLEAR:
+            if p[:5] != b"\x01\x44\x58\x4c\x22":
+                return self._status(servo, ErrorNumber.DATA_RANGE, b"", inst)
+            if servo.torque and abs(servo.velocity) > 0:
+                return self._status(servo, ErrorNumber.RESULT_FAIL, b"", inst)
+            servo.clear_multi_turn(now)
+            return self._status(servo, 0, b"", inst)
+        # Unknown, or a broadcast-only instruction sent to one ID.
+        return self._status(servo, ErrorNumber.INSTRUCTION, b"", inst)
+
+    def _action(self, servo: Servo, now: float) -> None:
+        if servo.registered is not None:
+            addr, data = servo.registered
+            servo.registered = None
+            servo.mem[69] = 0
+            servo.write_wire(addr, data, now)
+
+    def _broadcast(
+        self, pkt: Packet, group: dict[int, list[Servo]], now: float
+    ) -> list[tuple[Servo, bytes]]:
+        inst, p = pkt.instruction, pkt.params
+        replies: list[tuple[Servo, bytes]] = []
+        if inst == I.SYNC_WRITE:
+            if len(p) < 4:
+                return replies
+            addr, n = _u16(p, 0), _u16(p, 2)
+            step = n + 1
+            for off in range(4, len(p) - n, step):
+                for servo in group.get(p[off], ()):
+                    servo.heard(now)
+                    servo.write_wire(addr, p[off + 1 : off + step], now)
+            return replies
+        if inst in (I.SYNC_READ, I.FAST_SYNC_READ):
+            if len(p) < 4:
+                return replies
+            addr, n = _u16(p, 0), _u16(p, 2)
+            targets = [(sid, addr, n) for sid in p[4:]]
+            return self._reads(targets, group, now, fast=inst == I.FAST_SYNC_READ)
+        if inst in (I.BULK_READ, I.FAST_BULK_READ):
+            targets = [
+                (p[off], _u16(p, off + 1), _u16(p, off + 3)) for off in range(0, len(p) - 4, 5)
+            ]
+            return self._reads(targets, group, now, fast=inst == I.FAST_BULK_READ)
+        if inst == I.BULK_WRITE:
+            off = 0
+            while off + 5 <= len(p):
+                sid, addr, n = p[off], _u16(p, off + 1), _u16(p, off + 3)
+                for servo in group.get(sid, ()):
+                    servo.heard(now)
+                    servo.write_wire(addr, p[off + 5 : off + 5 + n], now)
+                off += 5 + n
+            return replies
+        everyone = [s for servos in group.values() for s in servos]
+        for servo in everyone:
+            servo.heard(now)
+            servo.advance(now)
+        if inst == I.PING:
+            for servo in sorted(everyone, key=lambda s: s.id):
+                reply = self._unicast(servo, pkt, now)
+                if reply is not None:
+                    replies.append((servo, reply))
+        elif inst in (I.WRITE, I.REG_WRITE, I.REBOOT, I.FACTORY_RESET, I.CLEAR):
+            for servo in everyone:
+                self._unicast(servo, pkt, now)
+        elif inst == I.ACTION:
+            for servo in everyone:
+                self._action(servo, now)
+        return replies
+
+    def _reads(
+        self, targets: list[tuple[int, int, int]], group: dict[int, list[Servo]], now: float, fast: bool
+    ) -> list[tuple[Servo, bytes]]:
+        replies: list[tuple[Servo, bytes]] = []
+        segments: list[tuple[int, int, bytes]] = []
+        first: Servo | None = None
+        for sid, addr, n in targets:
+            for servo in group.get(sid, ()):
+                servo.heard(now)
+                servo.advance(now)
+                if servo.status_return_level == 0:
+                    continue
+                error, data = servo.read_wire(addr, n)
+                if fast:
+                    segments.append((error | servo.error_byte, servo.id, data))
+                    first = first or servo
+                else:
+                    replies.append((servo, build_status(servo.id, error | servo.error_byte, data)))
+        if fast and segments:
+            replies.append((first, build_fast_status(segments)))  # type: ignore[arg-type]
+        return replies
+
+    # --- bytes out ------------------------------------------------------------------------------
+    def send(self, replies: list[tuple[Servo, bytes]], rx_end: float, baud: int, now: float) -> None:
+        if not replies:
+            return
+        corrupt = self.faults.corrupt
+        out = []
+        for servo, pkt in replies:
+            if corrupt and self.rng.random() < corrupt:
+                pkt = pkt[:-1] + bytes((pkt[-1] ^ 0x5A,))
+                self.counters["corrupted"] += 1
+            out.append((servo, pkt))
+        self.counters["answered"] += len(out)
+        latency = self.faults.latency_s
+        if not self.wire_time:
+            data = b"".join(pkt for _, pkt in out)
+            if latency:
+                self._schedule(now + latency, data)
+            else:
+                self._write(data, now)
+            return
+        byte_s = 10.0 / baud if baud else 0.0
+        t = rx_end + latency
+        for servo, pkt in out:
+            t += servo.return_delay_s + len(pkt) * byte_s
+            self._schedule(t, pkt)
+        self.bus_free = t
+
+    def _schedule(self, due: float, data: bytes) -> None:
+        self._seq += 1
+        heapq.heappush(self.pending, (due, self._seq, data))
+
+    def _write(self, data: bytes, now: float) -> None:
+        if self.trace:
+            rest = data
+            while rest:
+                step = decode(rest)
+                if step.consumed == 0:
+                    break
+                if step.packet is not None:
+                    self.trace.packet(now, "tx", step.packet, rest[: step.consumed])
+                rest = rest[step.consumed :]
+        try:
+            os.write(self.master, data)
+        except BlockingIOError:
+            self.counters["overflow"] += 1
+
+    def flush_due(self) -> None:
+        while self.pending:
+            due = self.pending[0][0]
+            now = time.monotonic()
+            if due - now > SPIN_S:
+                return
+            while now < due:  # short spin for sub-millisecond accuracy
+                now = time.monotonic()
+            _, _, data = heapq.heappop(self.pending)
+            self._write(data, now)
+
+    # --- time ----------------------------------------------------------------------------------
+    def tick(self, now: float) -> None:
+        while self.events and self.events[0][0] <= now:
+            _, sid, event = self.events.pop(0)
+            self.apply_event(sid, event, now)
+        for servo in self.servos:
+            servo.advance(now)
+
+    def apply_event(self, servo_id: int, event: str, now: float) -> None:
+        servo = self.find(servo_id)
+        if self.trace:
+            self.trace.event(now, f"servo {servo_id}: {event}")
+        self.counters[f"event_{event}"] += 1
+        if event == "unplug":
+            servo.online = False
+            servo.mem[servo.a_torque] = 0
+            servo._torque_changed(now)
+        elif event == "replug":
+            servo.online = True
+            servo.reboot(now)
+        else:
+            servo.inject(event, now)
+        self._index = None
+
+    # --- control channel ---------------------------------------------------------------------------
+    def control(self, request: dict) -> object:
+        op = request["op"]
+        args = request.get("args", [])
+        now = time.monotonic()
+        if op == "ping":
+            return "pong"
+        if op == "counters":
+            out = dict(self.counters)
+            out["per_instruction"] = dict(self.per_instruction)
+            for key in ("received", "answered", "dropped", "corrupted", "crc_errors"):
+                out.setdefault(key, 0)
+            return out
+        if op == "set_faults":
+            drop, corrupt, latency = args
+            self.faults = FaultSpec(drop, corrupt, latency, self.faults.events)
+            return None
+        if op == "line_baud":
+            return line_speed(self.master)
+        if op == "stop":
+            self.running = False
+            return None
+        servo = self.find(int(args[0]))
+        servo.advance(now)
+        if op == "read":
+            servo.register(args[1])
+            return servo.get(args[1])
+        if op == "write":
+            servo.poke(args[1], int(args[2]), now)
+            self._index = None
+            return None
+        if op == "state":
+            return servo.state()
+        if op == "move_by_hand":
+            ticks, present = args[1], args[2]
+            servo.move_by_hand(self._to_raw(servo, ticks, present), now)
+            return None
+        if op == "script_hand_moves":
+            moves, present = args[1], args[2]
+            servo.script_hand([(now + t, self._to_raw(servo, x, present)) for t, x in moves], now)
+            return None
+        if op == "inject":
+            event, at_s = args[1], float(args[2])
+            if at_s <= 0:
+                self.apply_event(servo.id, event, now)
+            else:
+                self.events.append((now + at_s, servo.id, event))
+                self.events.sort()
+            return None
+        if op == "history":
+            return [list(x) for x in self.history.get((servo.id, args[1]), ())]
+        raise HardwareError(f"unknown control operation {op!r}")
+
+    @staticmethod
+    def _to_raw(servo: Servo, ticks: float, present: bool) -> float:
+        if not present:
+            return float(ticks)
+        return servo.direction * (float(ticks) - servo.get("homing_offset"))
+
+    # --- the loop ---------------------------------------------------------------------------------
+    def serve(self, ctrl: socket.socket | None = None) -> None:
+        """Run until stopped, the control channel closes, or the parent process dies."""
+        parent = os.getppid()
+        fds = [self.master]
+        ctrl_buf = b""
+        if ctrl is not None:
+            fds.append(ctrl.fileno())
+        last_tick = 0.0
+        last_parent_check = 0.0
+        master = self.master
+        try:
+            while self.running:
+                timeout = TICK_S
+                if self.pending:
+                    timeout = max(0.0, min(timeout, self.pending[0][0] - time.monotonic() - SPIN_S))
+                ready, _, _ = select.select(fds, [], [], timeout)
+                now = time.monotonic()
+                if master in ready:
+                    while True:
+                        try:
+                            data = os.read(master, 65536)
+                        except (BlockingIOError, InterruptedError):
+                            break
+                        except OSError:
+                            data = b""
+                        if not data:
+                            break
+                        self.feed(data, now)
+                        now = time.monotonic()
+                if ctrl is not None and ctrl.fileno() in ready:
+                    chunk = ctrl.recv(65536)
+                    if not chunk:
+                        return  # the parent closed the channel (or died): leave nothing behind
+                    ctrl_buf += chunk
+                    while b"\n" in ctrl_buf:
+                        line, ctrl_buf = ctrl_buf.split(b"\n", 1)
+                        ctrl.sendall(self._answer(line) + b"\n")
+                self.flush_due()
+                if now - last_tick >= TICK_S:
+                    self.tick(now)
+                    last_tick = now
+                if now - last_parent_check > 0.2:
+                    last_parent_check = now
+                    if ctrl is not None and os.getppid() != parent:
+                        return
+        finally:
+            self.close()
+
+    def _answer(self, line: bytes) -> bytes:
+        try:
+            result = self.control(json.loads(line))
+            return json.dumps({"ok": result}).encode()
+        except HardwareError as exc:
+            return json.dumps({"error": str(exc)}).encode()
+        except Exception as exc:  # report, never kill the bus over a bad request
+            return json.dumps({"error": f"{type(exc).__name__}: {exc}"}).encode()
+
+    def close(self) -> None:
+        if self.trace:
+            self.trace.close()
+            self.trace = None
+        if self.link:
+            with contextlib.suppress(FileNotFoundError):
+                os.unlink(self.link)
+            self.link = None
+        for fd in (self.master, self.slave):
+            with contextlib.suppress(OSError):
+                os.close(fd)
+
+
+def install_stop_signals(server: BusServer) -> None:
+    """SIGINT/SIGTERM end the loop cleanly (the CLI and the child process both use this)."""
+
+    def stop(signum, frame):  # noqa: ARG001
+        server.running = False
+
+    signal.signal(signal.SIGINT, stop)
+    signal.signal(signal.SIGTERM, stop)

@@ -1,0 +1,495 @@
+"""One emulated X-series servo: its control-table memory, access rules and motion model.
+
+The servo keeps its registers as the bytes a real one holds (a `bytearray` laid out by the
+model's `ControlTable`), so READ replies are slices and WRITE is validate-then-copy. The
+present values (position, velocity, current, ...) are published into that memory by
+`advance(now)`, which the bus server calls on every packet and every few milliseconds.
+
+Coordinates: the horn's physical angle is ``raw`` encoder ticks (what Present Position would
+read with Drive Mode 0 and Homing Offset 0; multi-turn). The register frame is
+``present = dir * raw + homing_offset`` with ``dir = -1`` when Drive Mode bit 0 (reverse)
+is set. In Position Control Mode (3) turning torque on folds ``dir * raw`` into one turn
+[0, 4096), as the firmware resets the multi-turn count.
+
+Behaviour chosen where the e-Manual is silent (documented, unverified on hardware):
+- Torque Enable 0 -> 1 copies Present Position into Goal Position, so the servo holds.
+- A Goal Position in [0, 4095] outside the position limits is clamped in mode 3.
+- Writes to ID and Baud Rate are answered under the old ID and at the old baud.
+- With a shutdown error latched, writing Torque Enable 1 answers Result Fail and the
+  torque stays off until REBOOT.
+- Hardware errors whose bit is clear in Shutdown (63) are not latched.
+- Bus Watchdog timeout: the servo holds where it is (torque stays on), register 98
+  reads 0xFF, and goal writes answer Data Range Error until 98 is written 0.
+- Modes 0 (current) and 16 (PWM) hold still; 5 (current-based position) moves like 4.
+"""
+
+from __future__ import annotations
+
+import math
+import struct
+from collections.abc import Callable, Mapping
+
+from hardware.control_table import ControlTable, Register, load_table
+from hardware.emulator.motion import INFINITE_ACCEL, Profile, plan
+from hardware.errors import HardwareError
+from hardware.protocol import ALERT_BIT, ErrorNumber
+
+TICKS_PER_TURN = 4096
+VELOCITY_UNIT = 0.229 * TICKS_PER_TURN / 60.0  # ticks/s per Profile/Present Velocity count
+ACCEL_UNIT = 214.577 * TICKS_PER_TURN / 3600.0  # ticks/s^2 per Profile Acceleration count
+LAG_S = 0.003  # first-order lag of the horn behind the profile trajectory
+IN_POSITION_TICKS = 2
+
+# Hardware Error Status / Shutdown bits
+ERROR_BITS = {
+    "voltage": 0,
+    "overheating": 2,
+    "encoder": 3,
+    "electrical_shock": 4,
+    "overload": 5,
+}
+GOAL_REGISTERS = ("goal_pwm", "goal_current", "goal_velocity", "goal_position")
+WATCHDOG_TRIPPED = 0xFF
+
+_I32 = struct.Struct("<i")
+_I16 = struct.Struct("<h")
+_U16 = struct.Struct("<H")
+
+
+class Servo:
+    """A servo's state. `write_wire` applies the e-Manual's access rules; `poke` does not."""
+
+    def __init__(
+        self,
+        model: str,
+        servo_id: int,
+        registers: Mapping[str, int] | None = None,
+        now: float = 0.0,
+        on_write: Callable[[Servo, str, int, float], None] | None = None,
+    ):
+        self.table: ControlTable = load_table(model)
+        self.info = self.table.info
+        self.mem = self.table.defaults()
+        self._on_write = on_write
+        t = self.table
+        self._r = {r.name: r for r in t}
+        # Hot addresses resolved once.
+        self.a_present_position = t.present_position.address
+        self.a_present_velocity = t.present_velocity.address
+        self.a_present_load = t[self.info.load_register].address
+        self.a_hw = t.hardware_error_status.address
+        self.a_torque = t.torque_enable.address
+        self.a_srl = t.status_return_level.address
+        self.a_id = t.id.address
+        self.a_rdt = t.return_delay_time.address
+        self.a_wd = t.bus_watchdog.address
+        self.t = now
+        self.raw = 0.0  # horn angle, raw ticks
+        self.velocity = 0.0  # horn velocity, ticks/s in the present frame
+        self.accel = 0.0
+        self.profile = Profile.hold(0.0)
+        self.velocity_target = 0.0
+        self.temperature = self.info.ambient_temperature_c
+        self.voltage = self.info.nominal_voltage_v
+        self.forced_current: float | None = None
+        self.online = True
+        self.watchdog_heard = now
+        self.hand_script: list[tuple[float, float]] = []  # (abs time, raw ticks)
+        self.hand_from: tuple[float, float] | None = None
+        self.registered: tuple[int, bytes] | None = None
+        self.idle = False
+        self.put("id", servo_id)
+        for name, value in (registers or {}).items():
+            self.poke(name, int(value))
+        self._publish()
+
+    # --- register access --------------------------------------------------------------
+    def register(self, name: str) -> Register:
+        try:
+            return self._r[name]
+        except KeyError:
+            raise HardwareError(
+                f"servo {self.id} ({self.info.name}) has no register {name!r}; "
+                f"known: {', '.join(self._r)}"
+            ) from None
+
+    def get(self, name: str) -> int:
+        reg = self._r[name]
+        return int.from_bytes(self.mem[reg.address : reg.end], "little", signed=reg.signed)
+
+    def put(self, name: str, value: int) -> None:
+        reg = self._r[name]
+        self.mem[reg.address : reg.end] = reg.encode(value)
+
+    @property
+    def id(self) -> int:
+        return self.mem[self.a_id]
+
+    @property
+    def baud(self) -> int | None:
+        return self.table.baud_for(self.get("baud_rate"))
+
+    @property
+    def return_delay_s(self) -> float:
+        return self.mem[self.a_rdt] * 2e-6
+
+    @property
+    def status_return_level(self) -> int:
+        return self.mem[self.a_srl]
+
+    @property
+    def torque(self) -> bool:
+        return self.mem[self.a_torque] == 1
+
+    @property
+    def error_byte(self) -> int:
+        """ALERT when a hardware error is latched; OR it into every status ERROR byte."""
+        return ALERT_BIT if self.mem[self.a_hw] else 0
+
+    def state(self) -> dict[str, int]:
+        self.advance(self.t)
+        return {name: self.get(name) for name in self._r}
+
+    def poke(self, name: str, value: int, now: float | None = None) -> None:
+        """Backdoor write: no access rules, but the side effects a write has."""
+        reg = self.register(name)
+        now = self.t if now is None else now
+        self.advance(now)
+        self.mem[reg.address : reg.end] = reg.encode(value)
+        self._after_write([reg], now)
+        self._publish()
+
+    # --- wire access --------------------------------------------------------------------
+    def read_wire(self, address: int, length: int) -> tuple[int, bytes]:
+        """(error number, data) for READ and the sync/bulk reads."""
+        if length == 0 or address + length > len(self.mem):
+            return ErrorNumber.ACCESS, bytes(length)
+        return 0, bytes(self.mem[address : address + length])
+
+    def check_write(self, address: int, data: bytes) -> tuple[int, list[Register]]:
+        """Validate a WRITE without applying it: (error number, registers covered)."""
+        end = address + len(data)
+        if not data or end > len(self.mem):
+            return ErrorNumber.ACCESS, []
+        covering = self.table.covering
+        touched: list[Register] = []
+        a = address
+        while a < end:
+            reg = covering[a]
+            if reg is None:  # reserved byte: ignored, as on the servo
+                a += 1
+                continue
+            if reg.address < a or reg.end > end:
+                return ErrorNumber.DATA_LENGTH, []
+            touched.append(reg)
+            a = reg.end
+        torque = self.torque
+        mode = self.get("operating_mode")
+        for reg in touched:
+            if not reg.writable or (reg.eeprom and torque):
+                return ErrorNumber.ACCESS, []
+            off = reg.address - address
+            value = int.from_bytes(data[off : off + reg.size], "little", signed=reg.signed)
+            if reg.name in GOAL_REGISTERS and self.mem[self.a_wd] == WATCHDOG_TRIPPED:
+                return ErrorNumber.DATA_RANGE, []
+            low, high = self.table.limits(reg, self.get, mode)
+            if not low <= value <= high:
+                return ErrorNumber.DATA_RANGE, []
+            if reg.name == "operating_mode" and value not in self.info.operating_modes:
+                return ErrorNumber.DATA_RANGE, []
+            if reg.name == "bus_watchdog" and self.mem[self.a_wd] == WATCHDOG_TRIPPED and value:
+                return ErrorNumber.DATA_RANGE, []
+        return 0, touched
+
+    def write_wire(self, address: int, data: bytes, now: float) -> int:
+        """WRITE as the firmware does it: all-or-nothing, error number back (0 = done)."""
+        error, touched = self.check_write(address, data)
+        if error:
+            return error
+        self.advance(now)
+        if any(r.name == "torque_enable" for r in touched) and self.mem[self.a_hw]:
+            off = self.a_torque - address
+            if data[off]:
+                return ErrorNumber.RESULT_FAIL
+        self.mem[address : address + len(data)] = data
+        self._after_write(touched, now)
+        self._publish()
+        if self._on_write is not None:
+            for reg in touched:
+                self._on_write(self, reg.name, self.get(reg.name), now)
+        return 0
+
+    def _after_write(self, touched: list[Register], now: float) -> None:
+        names = {r.name for r in touched}
+        if "torque_enable" in names:
+            self._torque_changed(now)
+        if "operating_mode" in names:
+            self.profile = Profile.hold(self.present_q())
+            self.velocity_target = 0.0
+        if "bus_watchdog" in names:
+            self.watchdog_heard = now
+        if "goal_position" in names and self.torque:
+            self._plan_goal(now)
+        if "goal_velocity" in names:
+            self.velocity_target = self.get("goal_velocity") * VELOCITY_UNIT
+        self.idle = False
+
+    # --- frames -------------------------------------------------------------------------
+    @property
+    def direction(self) -> int:
+        return -1 if self.mem[10] & 1 else 1
+
+    def present_q(self) -> float:
+        """Position in the register frame without the homing offset."""
+        return self.direction * self.raw
+
+    def _torque_changed(self, now: float) -> None:
+        if self.torque:
+            mode = self.get("operating_mode")
+            q = self.present_q()
+            if mode == 3:
+                q = q % TICKS_PER_TURN
+                self.raw = self.direction * q
+            self.put("goal_position", round(q) + self.get("homing_offset"))
+            self.profile = Profile.hold(q)
+            self.watchdog_heard = now
+        else:
+            self.profile = Profile.hold(self.present_q())
+
+    def _limits_vmax_amax(self, distance: float) -> tuple[float, float, int]:
+        pv = self.get("profile_velocity")
+        pa = self.get("profile_acceleration")
+        top = max(self.get("velocity_limit"), 1) * VELOCITY_UNIT
+        if self.mem[10] & 4:  # time-based profile: PV is the move time, PA the accel time (ms)
+            if pv == 0:
+                return top, INFINITE_ACCEL, 0
+            total = pv / 1000.0
+            ta = min(pa, pv / 2) / 1000.0
+            vpeak = min(top, abs(distance) / max(total - ta, 1e-6))
+            return vpeak, (vpeak / ta if ta > 0 else INFINITE_ACCEL), 3 if ta > 0 else 1
+        vmax = top if pv == 0 else min(pv * VELOCITY_UNIT, top)
+        amax = INFINITE_ACCEL if pa == 0 else pa * ACCEL_UNIT
+        kind = 0 if pv == 0 else (1 if pa == 0 else 3)
+        return vmax, amax, kind
+
+    def _plan_goal(self, now: float) -> None:
+        goal = self.get("goal_position")
+        if self.get("operating_mode") == 3:
+            goal = min(max(goal, self.get("min_position_limit")), self.get("max_position_limit"))
+        target = goal - self.get("homing_offset")
+        p, v, _ = self.profile.at(now)
+        vmax, amax, kind = self._limits_vmax_amax(target - p)
+        segments = plan(now, p, v, target, vmax, amax)
+        if kind == 3 and segments and max(abs(s.v0) for s in segments) < vmax * 0.999:
+            peak = max(abs(s.at(s.t0 + s.duration)[1]) for s in segments)
+            if peak < vmax * 0.999:
+                kind = 2
+        self.profile = Profile(segments, target, kind)
+
+    # --- time ---------------------------------------------------------------------------
+    def heard(self, now: float) -> None:
+        """A packet involving this servo arrived: feeds the Bus Watchdog."""
+        self.watchdog_heard = now
+
+    def advance(self, now: float) -> None:
+        """Move the model to time ``now`` and publish the present registers."""
+        dt = now - self.t
+        if dt <= 0:
+            return
+        self.t = now
+        torque = self.torque
+        if self.hand_script:
+            self._follow_hand(now)
+        if torque:
+            wd = self.mem[self.a_wd]
+            if 0 < wd < WATCHDOG_TRIPPED and now - self.watchdog_heard > wd * 0.02:
+                self.mem[self.a_wd] = WATCHDOG_TRIPPED
+                p, _, _ = self.profile.at(now)
+                self.profile = Profile.hold(p)
+                self.velocity_target = 0.0
+            self._follow_profile(now, dt)
+        elif self.velocity and not self.hand_script:
+            self.velocity = 0.0
+            self.accel = 0.0
+        elif self.idle:
+            self._publish_tick(now)
+            return
+        self._thermal(dt)
+        self._publish()
+
+    def _follow_profile(self, now: float, dt: float) -> None:
+        mode = self.get("operating_mode")
+        q = self.present_q()
+        if mode in (3, 4, 5):
+            target, tv, done = self.profile.at(now)
+            alpha = 1.0 - math.exp(-dt / LAG_S)
+            newq = q + (target - q) * alpha
+            if done and abs(target - newq) < 0.5:
+                newq = target
+            v_new = tv + (self.velocity - tv) * (1.0 - alpha)
+            if done and newq == target:
+                v_new = 0.0
+        elif mode == 1:
+            limit = self.get("velocity_limit") * VELOCITY_UNIT
+            goal_v = max(-limit, min(limit, self.velocity_target))
+            pa = self.get("profile_acceleration")
+            amax = INFINITE_ACCEL if pa == 0 else pa * ACCEL_UNIT
+            dv = goal_v - self.velocity
+            step = math.copysign(min(abs(dv), amax * dt), dv)
+            v_new = self.velocity + step
+            newq = q + 0.5 * (self.velocity + v_new) * dt
+        else:
+            newq, v_new = q, 0.0
+        self.accel = (v_new - self.velocity) / dt
+        self.velocity = v_new
+        self.raw = self.direction * newq
+
+    def _follow_hand(self, now: float) -> None:
+        start_t, start_raw = self.hand_from  # type: ignore[misc]
+        old = self.raw
+        while self.hand_script and self.hand_script[0][0] <= now:
+            start_t, start_raw = self.hand_script.pop(0)
+        if self.hand_script:
+            t1, r1 = self.hand_script[0]
+            frac = (now - start_t) / (t1 - start_t) if t1 > start_t else 1.0
+            raw = start_raw + (r1 - start_raw) * frac
+        else:
+            raw = start_raw
+        self.hand_from = (start_t, start_raw)
+        if not self.torque:
+            dt = max(now - (self._hand_last or now), 1e-6)
+            self.velocity = self.direction * (raw - old) / dt
+            self.raw = raw
+            self.profile = Profile.hold(self.present_q())
+        self._hand_last = now
+
+    _hand_last: float | None = None
+
+    def script_hand(self, moves: list[tuple[float, float]], now: float) -> None:
+        """Timed hand moves: (absolute time, raw ticks), linearly interpolated from now."""
+        self.advance(now)
+        self.hand_from = (now, self.raw)
+        self._hand_last = now
+        self.hand_script = sorted(moves)
+        self.idle = False
+
+    def move_by_hand(self, raw: float, now: float) -> None:
+        if self.torque:
+            raise HardwareError(
+                f"servo {self.id} has torque on: a hand cannot move it; "
+                "write torque_enable 0 first"
+            )
+        self.advance(now)
+        self.hand_script = []
+        self.raw = float(raw)
+        self.velocity = 0.0
+        self.profile = Profile.hold(self.present_q())
+        self.idle = False
+        self._publish()
+
+    def _thermal(self, dt: float) -> None:
+        current = abs(self._current_a())
+        amb = self.info.ambient_temperature_c
+        rise = 25.0 * (current / self.info.stall_current_a) ** 2
+        k = 1.0 - math.exp(-dt / 60.0)
+        self.temperature += (amb + rise - self.temperature) * k
+
+    def _current_a(self) -> float:
+        if self.forced_current is not None:
+            return self.forced_current
+        if not self.torque:
+            return 0.0
+        top = max(self.get("velocity_limit"), 1) * VELOCITY_UNIT
+        i0 = self.info.no_load_current_a
+        frac = self.velocity / top
+        acc = max(-1.0, min(1.0, self.accel / 50000.0))
+        return i0 * (0.3 + frac) + 0.25 * self.info.stall_current_a * acc
+
+    # --- publishing ---------------------------------------------------------------------
+    def _publish_tick(self, now: float) -> None:
+        _U16.pack_into(self.mem, 120, int(now * 1000) % 32768)
+
+    def _publish(self) -> None:
+        mem = self.mem
+        q = self.present_q()
+        offset = int.from_bytes(mem[20:24], "little", signed=True)
+        pos = round(q) + offset
+        _I32.pack_into(mem, self.a_present_position, pos)
+        vel = round(self.velocity / VELOCITY_UNIT)
+        _I32.pack_into(mem, self.a_present_velocity, vel)
+        traj_p, traj_v, done = self.profile.at(self.t)
+        _I32.pack_into(mem, 140, round(traj_p) + offset)
+        _I32.pack_into(mem, 136, round(traj_v / VELOCITY_UNIT))
+        threshold = int.from_bytes(mem[24:28], "little")
+        mem[122] = 1 if abs(vel) > threshold else 0
+        torque = mem[self.a_torque] == 1
+        in_pos = done and abs(self.profile.target - q) <= IN_POSITION_TICKS
+        status = (1 if in_pos and torque else 0) | (0 if done else 2) | (self.profile.kind << 4)
+        mem[123] = status
+        current = self._current_a()
+        if self.info.load_register == "present_load":
+            load = round(1000 * current / self.info.stall_current_a)
+            _I16.pack_into(mem, self.a_present_load, max(-1000, min(1000, load)))
+        else:
+            scale = self.table.present_current.scale
+            _I16.pack_into(mem, self.a_present_load, round(current / scale))
+        pwm = round(885 * max(-1.0, min(1.0, self.velocity / (max(self.get("velocity_limit"), 1) * VELOCITY_UNIT)))) if torque else 0
+        _I16.pack_into(mem, 124, pwm)
+        _U16.pack_into(mem, 144, round(self.voltage * 10))
+        mem[146] = max(0, min(255, round(self.temperature)))
+        self._publish_tick(self.t)
+        self.idle = not torque and not self.hand_script and self.velocity == 0.0
+
+    # --- faults and instructions ------------------------------------------------------------
+    def inject(self, event: str, now: float) -> None:
+        """A hardware fault: set its physical symptom, latch it if Shutdown says so."""
+        self.advance(now)
+        if event == "overload":
+            self.forced_current = self.info.stall_current_a
+        elif event == "overheating":
+            self.temperature = self.get("temperature_limit") + 3
+        elif event == "voltage":
+            self.voltage = self.get("min_voltage_limit") / 10.0 - 0.5
+        elif event not in ERROR_BITS:
+            raise HardwareError(
+                f"unknown fault event {event!r}; known: {', '.join(ERROR_BITS)}, unplug, replug"
+            )
+        bit = 1 << ERROR_BITS[event]
+        if self.get("shutdown") & bit:
+            self.mem[self.a_hw] |= bit
+            self.mem[self.a_torque] = 0
+            self._torque_changed(now)
+        self._publish()
+
+    def reboot(self, now: float, keep_ram: bool = False) -> None:
+        """REBOOT or power cycle: EEPROM kept, RAM back to defaults, errors cleared."""
+        self.advance(now)
+        defaults = self.table.defaults()
+        self.mem[64:] = defaults[64:]
+        self.forced_current = None
+        self.temperature = self.info.ambient_temperature_c
+        self.voltage = self.info.nominal_voltage_v
+        self.velocity = 0.0
+        self.velocity_target = 0.0
+        self.registered = None
+        self.profile = Profile.hold(self.present_q())
+        self._publish()
+
+    def factory_reset(self, option: int, now: float) -> None:
+        """FACTORY_RESET: 0xFF everything, 0x01 all but ID, 0x02 all but ID and Baud Rate."""
+        keep_id, keep_baud = self.mem[self.a_id], self.mem[8]
+        self.mem[:] = self.table.defaults()
+        if option in (0x01, 0x02):
+            self.mem[self.a_id] = keep_id
+        if option == 0x02:
+            self.mem[8] = keep_baud
+        self.reboot(now)
+
+    def clear_multi_turn(self, now: float) -> None:
+        """CLEAR (option 0x01): fold the position into one turn, as the firmware does."""
+        self.advance(now)
+        q = self.present_q() % TICKS_PER_TURN
+        self.raw = self.direction * q
+        self.profile = Profile.hold(q)
+        self.put("goal_position", round(q) + self.get("homing_offset"))
+        self._publish()

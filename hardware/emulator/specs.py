@@ -1,0 +1,166 @@
+"""What to emulate: servo lists and fault plans, from Python or from command-line strings.
+
+Servo spec strings (``--servos``)::
+
+    1-16:XL330-M288,17:XM430-W350      IDs 1..16 are XL330-M288, ID 17 an XM430-W350
+    1,2,3                              model defaults to XL330-M288
+
+Fault spec strings (``--faults``), comma-separated items, all optional::
+
+    drop=0.02        drop 2 % of instruction packets (no servo hears them: no reply)
+    corrupt=0.01     corrupt the CRC of 1 % of status packets
+    latency=0.001    add 1 ms before every reply
+    3:overload@2.5   servo 3 reports an overload 2.5 s after the bus starts
+    5:unplug@1       servo 5 disappears from the bus at 1 s ...
+    5:replug@3       ... and comes back at 3 s, freshly powered (RAM defaults, torque off)
+
+Events: overload, overheating, voltage, electrical_shock, encoder (latched when their bit is
+set in the servo's Shutdown register: torque drops, the alert bit is set, REBOOT clears),
+unplug, replug. Randomness (drop, corrupt) is drawn from one generator seeded with
+``--seed``, so a run is reproducible packet for packet.
+"""
+
+from __future__ import annotations
+
+import re
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+
+from hardware.control_table import available_models
+from hardware.errors import HardwareError
+
+DEFAULT_MODEL = "XL330-M288"
+EVENTS = ("overload", "overheating", "voltage", "electrical_shock", "encoder", "unplug", "replug")
+
+
+@dataclass(frozen=True)
+class ServoSpec:
+    """One servo on the emulated bus: ID, model, and initial register values by name.
+
+    ``registers`` are applied after factory defaults, e.g. what calibration left in EEPROM:
+    ``{"min_position_limit": 1024, "drive_mode": 1, "baud_rate": 3}``.
+    """
+
+    id: int
+    model: str = DEFAULT_MODEL
+    registers: Mapping[str, int] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        if not 0 <= self.id <= 252:
+            raise HardwareError(f"servo ID {self.id} is out of range: use 0..252")
+        if self.model.upper() not in available_models():
+            raise HardwareError(
+                f"servo {self.id}: unknown model {self.model!r}; "
+                f"known: {', '.join(available_models())}"
+            )
+
+    def to_json(self) -> dict:
+        return {"id": self.id, "model": self.model, "registers": dict(self.registers)}
+
+
+@dataclass(frozen=True)
+class FaultEvent:
+    servo_id: int
+    event: str
+    at_s: float
+
+
+@dataclass(frozen=True)
+class FaultSpec:
+    """Bus-wide fault rates and scheduled per-servo events (times from bus start)."""
+
+    drop: float = 0.0
+    corrupt: float = 0.0
+    latency_s: float = 0.0
+    events: tuple[FaultEvent, ...] = ()
+
+    def __post_init__(self) -> None:
+        for name in ("drop", "corrupt"):
+            value = getattr(self, name)
+            if not 0.0 <= value <= 1.0:
+                raise HardwareError(f"fault {name}={value}: a fraction between 0 and 1")
+        if self.latency_s < 0:
+            raise HardwareError(f"fault latency={self.latency_s}: seconds, not negative")
+        for ev in self.events:
+            if ev.event not in EVENTS:
+                raise HardwareError(f"fault event {ev.event!r}: known events {', '.join(EVENTS)}")
+
+    def to_json(self) -> dict:
+        return {
+            "drop": self.drop,
+            "corrupt": self.corrupt,
+            "latency_s": self.latency_s,
+            "events": [[e.servo_id, e.event, e.at_s] for e in self.events],
+        }
+
+    @classmethod
+    def from_json(cls, data: dict) -> FaultSpec:
+        return cls(
+            data["drop"],
+            data["corrupt"],
+            data["latency_s"],
+            tuple(FaultEvent(int(i), str(e), float(t)) for i, e, t in data["events"]),
+        )
+
+
+_EVENT_RE = re.compile(r"^(\d+):([a-z_]+)@([0-9.eE+-]+)$")
+
+
+def parse_faults(text: str | FaultSpec | None) -> FaultSpec:
+    """Parse a ``--faults`` string (see the module docstring); None or "" means no faults."""
+    if text is None:
+        return FaultSpec()
+    if isinstance(text, FaultSpec):
+        return text
+    rates = {"drop": 0.0, "corrupt": 0.0, "latency": 0.0}
+    events = []
+    for item in (part.strip() for part in text.split(",")):
+        if not item:
+            continue
+        m = _EVENT_RE.match(item)
+        if m:
+            events.append(FaultEvent(int(m[1]), m[2], float(m[3])))
+            continue
+        key, sep, value = item.partition("=")
+        if sep and key in rates:
+            try:
+                rates[key] = float(value)
+            except ValueError:
+                pass
+            else:
+                continue
+        raise HardwareError(
+            f"--faults item {item!r} not understood: use drop=P, corrupt=P, latency=S "
+            "or ID:EVENT@SECONDS (e.g. 3:overload@2.5)"
+        )
+    return FaultSpec(rates["drop"], rates["corrupt"], rates["latency"], tuple(events))
+
+
+def parse_servos(text: str) -> list[ServoSpec]:
+    """Parse "1-16:XL330-M288,17:XM430-W350" into ServoSpecs (factory defaults)."""
+    specs: list[ServoSpec] = []
+    seen: set[int] = set()
+    for item in (part.strip() for part in text.split(",")):
+        if not item:
+            continue
+        ids, _, model = item.partition(":")
+        model = model.strip() or DEFAULT_MODEL
+        lo, dash, hi = ids.partition("-")
+        try:
+            first = int(lo)
+            last = int(hi) if dash else first
+        except ValueError:
+            raise HardwareError(
+                f"--servos item {item!r}: expected ID or FIRST-LAST, then optional :MODEL "
+                "(e.g. 1-16:XL330-M288)"
+            ) from None
+        if last < first:
+            raise HardwareError(f"--servos item {item!r}: range runs backwards")
+        for sid in range(first, last + 1):
+            if sid in seen:
+                raise HardwareError(f"--servos: ID {sid} is given twice")
+            seen.add(sid)
+            specs.append(ServoSpec(sid, model))
+    if not specs:
+        raise HardwareError("--servos is empty: give e.g. 1-16:XL330-M288")
+    return specs
