@@ -108,7 +108,7 @@ def run(args: argparse.Namespace) -> int:
             if script and not started["done"]:
                 started["done"] = True
                 for sid, moves in script.items():
-                    rig.emulator.script_hand_moves(sid, moves)
+                    rig.emulator.script_hand_moves(sid, moves, present=True)
 
         stats = teach(
             rig.bus,

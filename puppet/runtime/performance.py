@@ -255,6 +255,7 @@ class Performance:
                 clamped=np.asarray(result.clamped, dtype=bool),
                 read_failures=int(not getattr(result, "read_ok", True)),
                 unread=~np.isfinite(present),
+                woke_s=tick.woke_s,
                 tracking_error_rad=float(err.max()) if err.size else 0.0,
             )
             self.stats.retries += int(getattr(result, "retries", 0) or 0)
@@ -284,7 +285,13 @@ class Performance:
                 ramp_in = min_jerk_ramp(present, first, cfg.ramp_speed_rad_s, cfg.rate_hz)
                 stats.ramp_in_frames = self._ramp(schedule, ramp_in, "ramp-in", True)
                 if not (self.stop.requested or self._fault_stop):
-                    self._stream(schedule)
+                    before_wall, before_cpu = dict(self.watch.wall), dict(self.watch.cpu)
+                    try:
+                        self._stream(schedule)
+                    finally:
+                        stats.add_times(
+                            _diff(self.watch.wall, before_wall), _diff(self.watch.cpu, before_cpu)
+                        )
                 if self.stop.requested and stats.exit_reason != "fault":
                     stats.exit_reason = self.stop.reason
                 start = np.where(np.isfinite(self._last_goal), self._last_goal, present)
@@ -295,7 +302,6 @@ class Performance:
             stats.exit_reason = "interrupted"
             stats.fault = stats.fault or "second Ctrl+C: torque turned off at once"
         finally:
-            stats.add_times(self.watch.wall, self.watch.cpu)
             clamps = self.source.ik_clamps
             if clamps is not None:
                 stats.add_ik_clamps(clamps)
@@ -310,6 +316,10 @@ class Performance:
             return self._telemetry()
         except Exception:  # telemetry is informative only; never mask the real outcome
             return {}
+
+
+def _diff(after: dict[str, int], before: dict[str, int]) -> dict[str, int]:
+    return {k: v - before.get(k, 0) for k, v in after.items()}
 
 
 def summarize_telemetry(tel: Any) -> dict[str, Any]:

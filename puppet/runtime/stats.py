@@ -31,6 +31,8 @@ class RunStats:
     ramp_out_frames: int = 0
     first_t_s: float | None = None
     last_t_s: float | None = None
+    first_woke_s: float | None = None
+    last_woke_s: float | None = None
     overruns: int = 0
     read_failures: int = 0
     write_failures: int = 0
@@ -64,12 +66,17 @@ class RunStats:
         read_failures: int = 0,
         tracking_error_rad: float = 0.0,
         unread: np.ndarray | None = None,
+        woke_s: float | None = None,
     ) -> None:
         """Count one streamed frame (``read_failures``: cycles with a servo left unread)."""
         self.frames += 1
         if self.first_t_s is None:
             self.first_t_s = t_s
         self.last_t_s = t_s
+        woke = t_s + late_s if woke_s is None else woke_s
+        if self.first_woke_s is None:
+            self.first_woke_s = woke
+        self.last_woke_s = woke
         self._late_us.append(late_s * 1e6)
         self.overruns += skipped
         self.read_failures += read_failures
@@ -105,8 +112,11 @@ class RunStats:
 
     @property
     def rate_hz_achieved(self) -> float:
-        d = self.duration_s
-        return self.frames / d if d > 0 else 0.0
+        """Cycles per second of wall time, from when the cycles actually started."""
+        if self.first_woke_s is None or self.last_woke_s is None:
+            return 0.0
+        span = self.last_woke_s - self.first_woke_s + 1.0 / self.rate_hz_target
+        return self.frames / span if span > 0 else 0.0
 
     def jitter_us(self, q: float) -> float:
         if not self._late_us:
