@@ -257,33 +257,28 @@ class ServoBus:
     def verify(self) -> None:
         """Check every calibrated servo answers with its model; read firmware; find strays."""
         self._require_open()
-        names = model_numbers()
-        problems: list[str] = []
-        missing = 0
-        for i, joint in enumerate(self.table):
+        found: dict[int, str | None] = {}
+        for joint in self.table:
             head = self._read_raw(joint.servo_id, 0, 7, tries=3)
             if head is None:
-                problems.append(f"{self.table.label(i)}: missing")
-                missing += 1
+                found[joint.servo_id] = None
                 continue
-            number = int.from_bytes(head[0:2], "little")
-            found = names.get(number, f"model number {number}")
-            if found.upper() != joint.model.upper():
-                problems.append(f"{self.table.label(i)}: expected {joint.model}, found {found}")
+            found[joint.servo_id] = model_name(int.from_bytes(head[0:2], "little"))
             self.firmware[joint.servo_id] = head[6]
-        if missing == len(self.table):
+        if all(v is None for v in found.values()):
             raise HardwareError(
                 f"no calibrated servo answers ({len(self.table)} expected); "
                 + wrong_baud_hint(self.port_name, self.baud)
             )
         if self.check_unexpected:
-            found_ids, _ = self.ph.broadcastPing(self.port)
+            replies, _ = self.ph.broadcastPing(self.port)
             self._reset_port()
-            expected = set(self._sync_param_ids)
-            for sid in sorted(set(found_ids) - expected):
-                problems.append(f"unexpected servo {sid}")
+            for sid, (number, _firmware) in replies.items():
+                found.setdefault(int(sid), model_name(number))
+        expected = {j.servo_id: (j.name, j.model) for j in self.table}
+        problems = mismatch_report(expected, found)
         if problems:
-            raise HardwareError("; ".join(problems))
+            raise HardwareError(problems)
         self.fast = self._fast_option is not False and all(
             self.firmware[j.servo_id] >= fast_read_firmware(j.model) for j in self.table
         )
@@ -739,6 +734,29 @@ class ServoBus:
         values = telemetry.decode_block(self.models[i], data)
         values["t_s"] = time.monotonic()
         self.telemetry[self.table.names[i]] = values
+
+
+def model_name(number: int) -> str:
+    return model_numbers().get(number, f"model number {number}")
+
+
+def mismatch_report(expected: dict[int, tuple[str, str]], found: dict[int, str | None]) -> str:
+    """One line: missing servos, wrong models, unexpected IDs ('' when all is as expected).
+
+    ``expected``: ID -> (joint name, model); ``found``: ID -> model name, None if silent.
+    """
+    problems = []
+    for sid, (name, model) in sorted(expected.items()):
+        got = found.get(sid)
+        label = f"servo {sid} ({name})" if name else f"servo {sid}"
+        if got is None:
+            problems.append(f"{label}: missing")
+        elif got.upper() != model.upper():
+            problems.append(f"{label}: expected {model}, found {got}")
+    for sid in sorted(set(found) - set(expected)):
+        if found[sid] is not None:
+            problems.append(f"unexpected servo {sid} ({found[sid]})")
+    return "; ".join(problems)
 
 
 def port_timeout(port, request_bytes: int, reply_bytes: int, replies: int) -> float:

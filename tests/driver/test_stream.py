@@ -1,0 +1,78 @@
+"""A streamed trajectory arrives, goal for goal; fast sync read and its fallback both read it."""
+
+import time
+
+import numpy as np
+
+
+
+def trajectory(n_joints: int, n_cycles: int, rate_hz: float = 100.0) -> np.ndarray:
+    t = np.arange(n_cycles)[:, None] / rate_hz
+    amplitude = np.linspace(0.4, -0.4, n_joints)[None, :]  # starts where the joints are (0)
+    return amplitude * np.sin(2 * np.pi * 0.7 * t)
+
+
+def test_16_servos_every_goal_arrives_every_cycle(kit):
+    joints = kit.make_joints(range(1, 17))
+    goals = trajectory(16, 300)
+    with kit.emulated(kit.specs_for(joints)) as emu, kit.streaming(emu.port, joints) as bus:
+        assert bus.fast  # firmware 52 on every XL330
+        results = [bus.cycle(g) for g in goals]
+        sent = np.array([r.goal_ticks for r in results])
+        for k, j in enumerate(joints):
+            history = [v for _, v in emu.history(j.servo_id, "goal_position")]
+            # one write before torque on (goal := present), then exactly one per cycle
+            assert len(history) == 1 + len(goals)
+            assert history[1:] == sent[:, k].tolist()
+        # what was sent is the trajectory through the calibration, to the tick
+        expected = np.array([bus.table.to_ticks(g) for g in goals])
+        assert np.array_equal(sent, expected)
+        assert not any(r.step_limited.any() or r.clamped.any() for r in results)
+        # cycles ran faster than real time (no sleeping); holding the last goal, the horns
+        # get there and the read-back says so
+        hold = []
+        deadline = time.monotonic() + 3.0
+        while time.monotonic() < deadline:
+            last = bus.cycle(goals[-1])
+            hold.append(last)
+            if last.read_ok and np.all(np.abs(last.present_ticks - sent[-1]) <= 2):
+                break
+            time.sleep(0.01)
+        assert np.all(np.abs(last.present_ticks - sent[-1]) <= 2)
+    c = bus.counters
+    assert c["cycles"] >= 300 and c["write_failures"] == 0
+    assert c["fast_reads"] >= 300
+    ok = sum(r.read_ok for r in results)
+    # reads may miss under heavy CPU contention, but never silently
+    assert ok + sum(not r.read_ok for r in results) == 300
+    assert c["read_failures"] == sum(not r.read_ok for r in results + hold)
+    assert all(r.failures for r in results if not r.read_ok)
+
+
+def test_old_firmware_falls_back_to_plain_sync_read(kit):
+    joints = kit.make_joints(range(1, 7))
+    specs = kit.specs_for(joints)
+    old = kit.specs_for(joints[2:3], firmware_version=44)[0]  # XL330 needs 46 for fast reads
+    specs[2] = old
+    goals = trajectory(6, 100)
+    with kit.emulated(specs) as emu, kit.streaming(emu.port, joints) as bus:
+        assert bus.firmware[3] == 44 and not bus.fast
+        results = [bus.cycle(g) for g in goals]
+        counters = emu.counters()["per_instruction"]
+        truth = [emu.read(j.servo_id, "present_position") for j in joints]
+    assert all(not r.fast_read for r in results)
+    assert bus.counters["fast_reads"] == 0 and bus.counters["plain_reads"] >= 100
+    assert counters.get("FAST_SYNC_READ", 0) == 0 and counters["SYNC_READ"] >= 100
+    good = [r for r in results if r.read_ok]
+    assert len(good) >= 90
+    # the servos settle at the last goal; the last read agrees with the emulator's truth
+    np.testing.assert_allclose(results[-1].present_ticks, truth, atol=40)
+
+
+def test_fast_read_can_be_refused_by_option(kit):
+    joints = kit.make_joints(range(1, 4))
+    with kit.emulated(kit.specs_for(joints)) as emu, kit.streaming(emu.port, joints, fast_read=False) as bus:
+        assert not bus.fast
+        r = bus.cycle(np.zeros(3))
+        assert not r.fast_read and r.read_ok
+        np.testing.assert_allclose(r.present_rad, 0.0, atol=0.05)
