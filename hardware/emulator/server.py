@@ -225,6 +225,7 @@ class BusServer:
         if self.wire_time:
             byte_s = 10.0 / baud if baud else 0.0
             rx_end = max(now, self.bus_free) + len(raw) * byte_s
+            self.bus_free = rx_end  # the line is busy with this instruction, reply or not
         else:
             rx_end = now
         if not crc_ok:
@@ -261,7 +262,7 @@ class BusServer:
         if inst == I.PING:
             info = servo.info
             return build_status(
-                servo.id, servo.error_byte, _U16.pack(info.model_number) + bytes((servo.mem[6],))
+                servo.id, servo.error_byte, _U16.pack(info.model_number) + bytes((servo.mem[servo.a_firmware],))
             )
         if inst == I.READ:
             if len(p) != 4:
@@ -279,7 +280,7 @@ class BusServer:
                 error, _ = servo.check_write(addr, data)
                 if not error:
                     servo.registered = (addr, data)
-                    servo.mem[69] = 1
+                    servo.mem[servo.a_registered] = 1
             return self._status(servo, error, b"", inst)
         if inst == I.ACTION:
             self._action(servo, now)
@@ -310,7 +311,7 @@ class BusServer:
         if servo.registered is not None:
             addr, data = servo.registered
             servo.registered = None
-            servo.mem[69] = 0
+            servo.mem[servo.a_registered] = 0
             servo.write_wire(addr, data, now)
 
     def _broadcast(
@@ -491,7 +492,7 @@ class BusServer:
             self.running = False
             return None
         servo = self.find(int(args[0]))
-        servo.advance(now)
+        servo.refresh(now)
         if op == "read":
             servo.register(args[1])
             return servo.get(args[1])

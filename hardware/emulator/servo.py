@@ -27,9 +27,9 @@ from __future__ import annotations
 
 import math
 import struct
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Mapping, Sequence
 
-from hardware.control_table import ControlTable, Register, load_table
+from hardware.control_table import EEPROM_END, ControlTable, Register, load_table
 from hardware.emulator.motion import INFINITE_ACCEL, Profile, plan
 from hardware.errors import HardwareError
 from hardware.protocol import ALERT_BIT, ErrorNumber
@@ -50,10 +50,16 @@ ERROR_BITS = {
 }
 GOAL_REGISTERS = ("goal_pwm", "goal_current", "goal_velocity", "goal_position")
 WATCHDOG_TRIPPED = 0xFF
+_SPANS: dict[tuple[str, int, int], tuple[int, tuple]] = {}
 
 _I32 = struct.Struct("<i")
 _I16 = struct.Struct("<h")
 _U16 = struct.Struct("<H")
+_STRUCTS = {
+    (size, signed): struct.Struct("<" + (code if signed else code.upper()))
+    for size, code in ((1, "b"), (2, "h"), (4, "i"))
+    for signed in (False, True)
+}
 
 
 class Servo:
@@ -73,16 +79,41 @@ class Servo:
         self._on_write = on_write
         t = self.table
         self._r = {r.name: r for r in t}
-        # Hot addresses resolved once.
+        # (address, end, signed) per register, and the hot addresses, resolved once.
+        self._slots = {r.name: (_STRUCTS[r.size, r.signed], r.address) for r in t}
         self.a_present_position = t.present_position.address
         self.a_present_velocity = t.present_velocity.address
         self.a_present_load = t[self.info.load_register].address
+        self.a_present_pwm = t.present_pwm.address
+        self.a_voltage = t.present_input_voltage.address
+        self.a_temperature = t.present_temperature.address
+        self.a_moving = t.moving.address
+        self.a_moving_status = t.moving_status.address
+        self.a_vel_traj = t.velocity_trajectory.address
+        self.a_pos_traj = t.position_trajectory.address
+        self.a_tick = t.realtime_tick.address
+        self.a_homing = t.homing_offset.address
+        self.a_threshold = t.moving_threshold.address
+        self.a_vlimit = t.velocity_limit.address
+        self.a_drive = t.drive_mode.address
+        self.a_mode = t.operating_mode.address
         self.a_hw = t.hardware_error_status.address
         self.a_torque = t.torque_enable.address
         self.a_srl = t.status_return_level.address
         self.a_id = t.id.address
         self.a_rdt = t.return_delay_time.address
         self.a_wd = t.bus_watchdog.address
+        self.a_baud = t.baud_rate.address
+        self.a_registered = t.registered_instruction.address
+        self.a_firmware = t.firmware_version.address
+        self.a_goal = t.goal_position.address
+        self.a_pv = t.profile_velocity.address
+        self.a_pa = t.profile_acceleration.address
+        self.a_min_pos = t.min_position_limit.address
+        self.a_max_pos = t.max_position_limit.address
+        self.current_scale = t.present_current.scale if "present_current" in t else 0.001
+        self.stale = True
+        self.baud_bps = 0
         self.t = now
         self.raw = 0.0  # horn angle, raw ticks
         self.velocity = 0.0  # horn velocity, ticks/s in the present frame
@@ -114,8 +145,8 @@ class Servo:
             ) from None
 
     def get(self, name: str) -> int:
-        reg = self._r[name]
-        return int.from_bytes(self.mem[reg.address : reg.end], "little", signed=reg.signed)
+        st, a = self._slots[name]
+        return st.unpack_from(self.mem, a)[0]
 
     def put(self, name: str, value: int) -> None:
         reg = self._r[name]
@@ -127,7 +158,7 @@ class Servo:
 
     @property
     def baud(self) -> int | None:
-        return self.table.baud_for(self.get("baud_rate"))
+        return self.table.baud_for(self.mem[self.a_baud])
 
     @property
     def return_delay_s(self) -> float:
@@ -147,7 +178,7 @@ class Servo:
         return ALERT_BIT if self.mem[self.a_hw] else 0
 
     def state(self) -> dict[str, int]:
-        self.advance(self.t)
+        self.refresh(self.t)
         return {name: self.get(name) for name in self._r}
 
     def poke(self, name: str, value: int, now: float | None = None) -> None:
@@ -162,43 +193,68 @@ class Servo:
     # --- wire access --------------------------------------------------------------------
     def read_wire(self, address: int, length: int) -> tuple[int, bytes]:
         """(error number, data) for READ and the sync/bulk reads."""
+        if self.stale:
+            self._publish()
         if length == 0 or address + length > len(self.mem):
             return ErrorNumber.ACCESS, bytes(length)
         return 0, bytes(self.mem[address : address + length])
 
-    def check_write(self, address: int, data: bytes) -> tuple[int, list[Register]]:
+    def _span(self, address: int, length: int) -> tuple[int, tuple[Register, ...]]:
+        """Registers a write of ``length`` bytes at ``address`` covers (cached per table)."""
+        key = (self.info.name, address, length)
+        hit = _SPANS.get(key)
+        if hit is not None:
+            return hit
+        end = address + length
+        result: tuple[int, tuple[Register, ...]]
+        if not length or end > len(self.mem):
+            result = (ErrorNumber.ACCESS, ())
+        else:
+            covering = self.table.covering
+            touched: list[Register] = []
+            a = address
+            result = (0, ())
+            while a < end:
+                reg = covering[a]
+                if reg is None:  # reserved byte: ignored, as on the servo
+                    a += 1
+                    continue
+                if reg.address < a or reg.end > end:
+                    result = (ErrorNumber.DATA_LENGTH, ())
+                    break
+                touched.append(reg)
+                a = reg.end
+            else:
+                result = (0, tuple(touched))
+        _SPANS[key] = result
+        return result
+
+    def check_write(self, address: int, data: bytes) -> tuple[int, tuple[Register, ...]]:
         """Validate a WRITE without applying it: (error number, registers covered)."""
-        end = address + len(data)
-        if not data or end > len(self.mem):
-            return ErrorNumber.ACCESS, []
-        covering = self.table.covering
-        touched: list[Register] = []
-        a = address
-        while a < end:
-            reg = covering[a]
-            if reg is None:  # reserved byte: ignored, as on the servo
-                a += 1
-                continue
-            if reg.address < a or reg.end > end:
-                return ErrorNumber.DATA_LENGTH, []
-            touched.append(reg)
-            a = reg.end
-        torque = self.torque
-        mode = self.get("operating_mode")
+        error, touched = self._span(address, len(data))
+        if error:
+            return error, ()
+        mem = self.mem
+        torque = mem[self.a_torque] == 1
+        mode = mem[self.a_mode]
+        tripped = mem[self.a_wd] == WATCHDOG_TRIPPED
         for reg in touched:
             if not reg.writable or (reg.eeprom and torque):
-                return ErrorNumber.ACCESS, []
+                return ErrorNumber.ACCESS, ()
             off = reg.address - address
             value = int.from_bytes(data[off : off + reg.size], "little", signed=reg.signed)
-            if reg.name in GOAL_REGISTERS and self.mem[self.a_wd] == WATCHDOG_TRIPPED:
-                return ErrorNumber.DATA_RANGE, []
-            low, high = self.table.limits(reg, self.get, mode)
-            if not low <= value <= high:
-                return ErrorNumber.DATA_RANGE, []
-            if reg.name == "operating_mode" and value not in self.info.operating_modes:
-                return ErrorNumber.DATA_RANGE, []
-            if reg.name == "bus_watchdog" and self.mem[self.a_wd] == WATCHDOG_TRIPPED and value:
-                return ErrorNumber.DATA_RANGE, []
+            name = reg.name
+            if tripped and name in GOAL_REGISTERS:
+                return ErrorNumber.DATA_RANGE, ()
+            low, high = reg.low, reg.high
+            if reg.mode_range or low.__class__ is str or high.__class__ is str:
+                low, high = self.table.limits(reg, self.get, mode)
+            if not low <= value <= high:  # type: ignore[operator]
+                return ErrorNumber.DATA_RANGE, ()
+            if name == "operating_mode" and value not in self.info.operating_modes:
+                return ErrorNumber.DATA_RANGE, ()
+            if name == "bus_watchdog" and tripped and value:
+                return ErrorNumber.DATA_RANGE, ()
         return 0, touched
 
     def write_wire(self, address: int, data: bytes, now: float) -> int:
@@ -213,14 +269,14 @@ class Servo:
                 return ErrorNumber.RESULT_FAIL
         self.mem[address : address + len(data)] = data
         self._after_write(touched, now)
-        self._publish()
+        self.stale = True
         if self._on_write is not None:
             for reg in touched:
                 self._on_write(self, reg.name, self.get(reg.name), now)
         return 0
 
-    def _after_write(self, touched: list[Register], now: float) -> None:
-        names = {r.name for r in touched}
+    def _after_write(self, touched: Sequence[Register], now: float) -> None:
+        names = [r.name for r in touched]
         if "torque_enable" in names:
             self._torque_changed(now)
         if "operating_mode" in names:
@@ -233,11 +289,12 @@ class Servo:
         if "goal_velocity" in names:
             self.velocity_target = self.get("goal_velocity") * VELOCITY_UNIT
         self.idle = False
+        self.stale = True
 
     # --- frames -------------------------------------------------------------------------
     @property
     def direction(self) -> int:
-        return -1 if self.mem[10] & 1 else 1
+        return -1 if self.mem[self.a_drive] & 1 else 1
 
     def present_q(self) -> float:
         """Position in the register frame without the homing offset."""
@@ -257,10 +314,11 @@ class Servo:
             self.profile = Profile.hold(self.present_q())
 
     def _limits_vmax_amax(self, distance: float) -> tuple[float, float, int]:
-        pv = self.get("profile_velocity")
-        pa = self.get("profile_acceleration")
-        top = max(self.get("velocity_limit"), 1) * VELOCITY_UNIT
-        if self.mem[10] & 4:  # time-based profile: PV is the move time, PA the accel time (ms)
+        mem = self.mem
+        pv = _I32.unpack_from(mem, self.a_pv)[0]
+        pa = _I32.unpack_from(mem, self.a_pa)[0]
+        top = max(_I32.unpack_from(mem, self.a_vlimit)[0], 1) * VELOCITY_UNIT
+        if mem[self.a_drive] & 4:  # time-based profile: PV is the move time, PA the accel time (ms)
             if pv == 0:
                 return top, INFINITE_ACCEL, 0
             total = pv / 1000.0
@@ -273,17 +331,20 @@ class Servo:
         return vmax, amax, kind
 
     def _plan_goal(self, now: float) -> None:
-        goal = self.get("goal_position")
-        if self.get("operating_mode") == 3:
-            goal = min(max(goal, self.get("min_position_limit")), self.get("max_position_limit"))
-        target = goal - self.get("homing_offset")
+        mem = self.mem
+        goal = _I32.unpack_from(mem, self.a_goal)[0]
+        if mem[self.a_mode] == 3:
+            low = _I32.unpack_from(mem, self.a_min_pos)[0]
+            high = _I32.unpack_from(mem, self.a_max_pos)[0]
+            goal = min(max(goal, low), high)
+        target = goal - _I32.unpack_from(mem, self.a_homing)[0]
         p, v, _ = self.profile.at(now)
         vmax, amax, kind = self._limits_vmax_amax(target - p)
         segments = plan(now, p, v, target, vmax, amax)
-        if kind == 3 and segments and max(abs(s.v0) for s in segments) < vmax * 0.999:
+        if kind == 3 and segments:
             peak = max(abs(s.at(s.t0 + s.duration)[1]) for s in segments)
             if peak < vmax * 0.999:
-                kind = 2
+                kind = 2  # triangular: never reached Profile Velocity
         self.profile = Profile(segments, target, kind)
 
     # --- time ---------------------------------------------------------------------------
@@ -315,10 +376,16 @@ class Servo:
             self._publish_tick(now)
             return
         self._thermal(dt)
-        self._publish()
+        self.stale = True  # published lazily, by the next read (most ticks have none)
+
+    def refresh(self, now: float) -> None:
+        """Advance and publish now: before anyone looks at the memory from outside."""
+        self.advance(now)
+        if self.stale:
+            self._publish()
 
     def _follow_profile(self, now: float, dt: float) -> None:
-        mode = self.get("operating_mode")
+        mode = self.mem[self.a_mode]
         q = self.present_q()
         if mode in (3, 4, 5):
             target, tv, done = self.profile.at(now)
@@ -388,56 +455,57 @@ class Servo:
         self._publish()
 
     def _thermal(self, dt: float) -> None:
-        current = abs(self._current_a())
+        current = abs(self.current_a)
         amb = self.info.ambient_temperature_c
         rise = 25.0 * (current / self.info.stall_current_a) ** 2
         k = 1.0 - math.exp(-dt / 60.0)
         self.temperature += (amb + rise - self.temperature) * k
 
-    def _current_a(self) -> float:
+    current_a = 0.0
+
+    def _current(self, torque: bool, top: float) -> float:
+        """A plausible motor current (A): friction, speed and acceleration terms."""
         if self.forced_current is not None:
             return self.forced_current
-        if not self.torque:
+        if not torque:
             return 0.0
-        top = max(self.get("velocity_limit"), 1) * VELOCITY_UNIT
-        i0 = self.info.no_load_current_a
         frac = self.velocity / top
         acc = max(-1.0, min(1.0, self.accel / 50000.0))
-        return i0 * (0.3 + frac) + 0.25 * self.info.stall_current_a * acc
+        return self.info.no_load_current_a * (0.3 + frac) + 0.25 * self.info.stall_current_a * acc
 
     # --- publishing ---------------------------------------------------------------------
     def _publish_tick(self, now: float) -> None:
-        _U16.pack_into(self.mem, 120, int(now * 1000) % 32768)
+        _U16.pack_into(self.mem, self.a_tick, int(now * 1000) % 32768)
 
     def _publish(self) -> None:
+        """Write the present values into the control table memory."""
         mem = self.mem
+        self.stale = False
         q = self.present_q()
-        offset = int.from_bytes(mem[20:24], "little", signed=True)
-        pos = round(q) + offset
-        _I32.pack_into(mem, self.a_present_position, pos)
+        offset = _I32.unpack_from(mem, self.a_homing)[0]
+        _I32.pack_into(mem, self.a_present_position, round(q) + offset)
         vel = round(self.velocity / VELOCITY_UNIT)
         _I32.pack_into(mem, self.a_present_velocity, vel)
-        traj_p, traj_v, done = self.profile.at(self.t)
-        _I32.pack_into(mem, 140, round(traj_p) + offset)
-        _I32.pack_into(mem, 136, round(traj_v / VELOCITY_UNIT))
-        threshold = int.from_bytes(mem[24:28], "little")
-        mem[122] = 1 if abs(vel) > threshold else 0
+        profile = self.profile
+        traj_p, traj_v, done = profile.at(self.t)
+        _I32.pack_into(mem, self.a_pos_traj, round(traj_p) + offset)
+        _I32.pack_into(mem, self.a_vel_traj, round(traj_v / VELOCITY_UNIT))
+        mem[self.a_moving] = 1 if abs(vel) > _I32.unpack_from(mem, self.a_threshold)[0] else 0
         torque = mem[self.a_torque] == 1
-        in_pos = done and abs(self.profile.target - q) <= IN_POSITION_TICKS
-        status = (1 if in_pos and torque else 0) | (0 if done else 2) | (self.profile.kind << 4)
-        mem[123] = status
-        current = self._current_a()
+        in_pos = torque and done and abs(profile.target - q) <= IN_POSITION_TICKS
+        mem[self.a_moving_status] = (1 if in_pos else 0) | (0 if done else 2) | (profile.kind << 4)
+        top = max(_I32.unpack_from(mem, self.a_vlimit)[0], 1) * VELOCITY_UNIT
+        current = self.current_a = self._current(torque, top)
         if self.info.load_register == "present_load":
             load = round(1000 * current / self.info.stall_current_a)
             _I16.pack_into(mem, self.a_present_load, max(-1000, min(1000, load)))
         else:
-            scale = self.table.present_current.scale
-            _I16.pack_into(mem, self.a_present_load, round(current / scale))
-        pwm = round(885 * max(-1.0, min(1.0, self.velocity / (max(self.get("velocity_limit"), 1) * VELOCITY_UNIT)))) if torque else 0
-        _I16.pack_into(mem, 124, pwm)
-        _U16.pack_into(mem, 144, round(self.voltage * 10))
-        mem[146] = max(0, min(255, round(self.temperature)))
-        self._publish_tick(self.t)
+            _I16.pack_into(mem, self.a_present_load, round(current / self.current_scale))
+        pwm = round(885 * max(-1.0, min(1.0, self.velocity / top))) if torque else 0
+        _I16.pack_into(mem, self.a_present_pwm, pwm)
+        _U16.pack_into(mem, self.a_voltage, round(self.voltage * 10))
+        mem[self.a_temperature] = max(0, min(255, round(self.temperature)))
+        _U16.pack_into(mem, self.a_tick, int(self.t * 1000) % 32768)
         self.idle = not torque and not self.hand_script and self.velocity == 0.0
 
     # --- faults and instructions ------------------------------------------------------------
@@ -465,7 +533,7 @@ class Servo:
         """REBOOT or power cycle: EEPROM kept, RAM back to defaults, errors cleared."""
         self.advance(now)
         defaults = self.table.defaults()
-        self.mem[64:] = defaults[64:]
+        self.mem[EEPROM_END:] = defaults[EEPROM_END:]
         self.forced_current = None
         self.temperature = self.info.ambient_temperature_c
         self.voltage = self.info.nominal_voltage_v
@@ -477,12 +545,12 @@ class Servo:
 
     def factory_reset(self, option: int, now: float) -> None:
         """FACTORY_RESET: 0xFF everything, 0x01 all but ID, 0x02 all but ID and Baud Rate."""
-        keep_id, keep_baud = self.mem[self.a_id], self.mem[8]
+        keep_id, keep_baud = self.mem[self.a_id], self.mem[self.a_baud]
         self.mem[:] = self.table.defaults()
         if option in (0x01, 0x02):
             self.mem[self.a_id] = keep_id
         if option == 0x02:
-            self.mem[8] = keep_baud
+            self.mem[self.a_baud] = keep_baud
         self.reboot(now)
 
     def clear_multi_turn(self, now: float) -> None:

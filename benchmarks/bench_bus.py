@@ -1,0 +1,137 @@
+"""Round trip of one control cycle on the emulated bus, through the real dynamixel-sdk.
+
+A cycle is what the driver does every frame: GroupSyncWrite of Goal Position (4 bytes) to
+N servos, then a read of Present Position (4 bytes) from all N, either FAST_SYNC_READ
+(one combined reply) or plain SYNC_READ (N replies).
+
+1. Without wire timing (replies as soon as decoded) for N = 1, 6, 12, 16: the cost of the
+   SDK, the pty and the emulator itself. The emulator must not be the bottleneck: target
+   under 1 ms for 16 servos, write + fast read.
+2. With wire timing (10 bits a byte at the line baud, Return Delay Time 0) at 1 and 4 Mbps
+   for N = 12, beside the computed wire ceiling (bytes x 10 / baud) and their ratio.
+
+Run:  /work/venv/bin/python benchmarks/bench_bus.py [--cycles 500]
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import platform
+import statistics
+import sys
+import time
+
+from dynamixel_sdk import COMM_SUCCESS, GroupSyncRead, GroupSyncWrite, PacketHandler, PortHandler
+
+sys.path.insert(0, os.path.join(os.path.dirname(__file__), ".."))
+
+from hardware.emulator import EmulatedBus, ServoSpec  # noqa: E402
+
+GOAL, PRESENT = 116, 132
+
+
+def machine() -> str:
+    cpu = platform.processor() or "?"
+    try:
+        with open("/proc/cpuinfo") as f:
+            for line in f:
+                if line.startswith("model name"):
+                    cpu = line.split(":", 1)[1].strip()
+                    break
+    except OSError:
+        pass
+    try:
+        import numpy
+
+        np_version = numpy.__version__
+    except ImportError:  # pragma: no cover
+        np_version = "n/a"
+    return (
+        f"{platform.platform()} | {cpu} | {os.cpu_count()} cpus | "
+        f"python {platform.python_version()} | numpy {np_version}"
+    )
+
+
+def wire_ceiling_s(n: int, baud: int, fast: bool, return_delay_s: float = 0.0) -> float:
+    """Bytes on the wire for one cycle x 10 bits / baud (+ return delays)."""
+    write = 14 + 5 * n
+    read_inst = 14 + n
+    reply = 8 + 8 * n if fast else 15 * n
+    delays = return_delay_s if fast else return_delay_s * n
+    return (write + read_inst + reply) * 10 / baud + delays
+
+
+def measure(n: int, cycles: int, wire_time: bool, baud: int, fast: bool) -> tuple[list[float], int]:
+    """Cycle times of the successful cycles, and the number of failed cycles."""
+    specs = [
+        ServoSpec(i, registers={"return_delay_time": 0, "torque_enable": 1})
+        for i in range(1, n + 1)
+    ]
+    with EmulatedBus(specs, baud=baud, wire_time=wire_time) as bus:
+        port = PortHandler(bus.port)
+        port.openPort()
+        port.setBaudRate(baud)
+        ph = PacketHandler(2.0)
+        writer = GroupSyncWrite(port, ph, GOAL, 4)
+        reader = GroupSyncRead(port, ph, PRESENT, 4)
+        for i in range(1, n + 1):
+            writer.addParam(i, (2048).to_bytes(4, "little"))
+            reader.addParam(i)
+        read = reader.fastSyncRead if fast else reader.txRxPacket
+        times = []
+        failures = 0
+        for k in range(cycles + 50):
+            goal = 2048 + (k % 200)
+            for i in range(1, n + 1):
+                writer.changeParam(i, goal.to_bytes(4, "little"))
+            t0 = time.perf_counter()
+            writer.txPacket()
+            result = read()
+            t1 = time.perf_counter()
+            if result != COMM_SUCCESS:
+                failures += 1  # e.g. the emulator descheduled past the SDK's 34 ms timeout
+                print(f"      cycle {k}: {ph.getTxRxResult(result)}; {bus.counters()}")
+            elif k >= 50:
+                times.append(t1 - t0)
+        port.closePort()
+    return times, failures
+
+
+def summary(result: tuple[list[float], int]) -> str:
+    times, failures = result
+    times = sorted(times)
+    med = statistics.median(times)
+    p90 = times[int(0.9 * (len(times) - 1))]
+    failed = f"  {failures} failed" if failures else ""
+    return f"median {med * 1e6:7.0f} us  p90 {p90 * 1e6:7.0f} us  ({1 / med:6.0f} Hz){failed}"
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--cycles", type=int, default=500)
+    args = parser.parse_args()
+    print(f"machine: {machine()}")
+    print(f"cycles per case: {args.cycles}\n")
+    print("1) no wire timing, 1 Mbps line (SDK + pty + emulator cost)")
+    for n in (1, 6, 12, 16):
+        for fast in (True, False):
+            name = "fast sync read" if fast else "sync read     "
+            t = measure(n, args.cycles, wire_time=False, baud=1_000_000, fast=fast)
+            print(f"   N={n:2d}  write + {name}: {summary(t)}")
+    print("\n2) wire timing on, Return Delay Time 0, N = 12")
+    for baud in (1_000_000, 4_000_000):
+        for fast in (True, False):
+            name = "fast sync read" if fast else "sync read     "
+            t = measure(12, args.cycles, wire_time=True, baud=baud, fast=fast)
+            ceiling = wire_ceiling_s(12, baud, fast)
+            med = statistics.median(t[0])
+            print(
+                f"   {baud / 1e6:.0f} Mbps  write + {name}: {summary(t)}  "
+                f"wire ceiling {ceiling * 1e6:6.0f} us  measured/ceiling {med / ceiling:5.2f}"
+            )
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
