@@ -1,0 +1,322 @@
+"""Calibration files: how each joint's radians map to its servo's ticks, per puppet.
+
+``calibration/<puppet>.toml`` is written by ``puppet calibrate`` (or by hand) and read by
+everything that moves servos. Per joint: servo ID and model, the tick at joint angle 0
+(``zero_ticks``, in the Present Position frame *after* the homing offset), ``direction``
+(+1 or -1), calibrated limits in radians, and the ``homing_offset`` written to the servo's
+EEPROM (what moves a range that crosses the encoder's 0/4095 wrap inside 0..4095). Format in
+docs/puppet-format.md.
+
+The checksum covers what changes motion (puppet name, format version and every joint's
+numbers), not comments or the creation time, so a take can name the calibration it was made
+with and a replay can tell whether it still applies.
+"""
+
+from __future__ import annotations
+
+import datetime as _dt
+import hashlib
+import json
+import math
+import os
+import shutil
+import tomllib
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+from hardware.errors import HardwareError
+from hardware.joints import POSITION_MODE_TICKS, JointServo
+from puppet.description import Description, load_description
+from puppet.errors import PuppetError
+
+FORMAT_VERSION = 1
+CALIBRATION_ENV = "PUPPET_CALIBRATION_DIR"
+_TOP_KEYS = {"calibration", "joint"}
+_HEAD_KEYS = {"puppet", "format_version", "created", "note"}
+_JOINT_KEYS = {
+    "name",
+    "servo_id",
+    "model",
+    "zero_ticks",
+    "direction",
+    "min_rad",
+    "max_rad",
+    "homing_offset",
+}
+
+
+@dataclass(frozen=True)
+class Calibration:
+    """A loaded calibration: joints in description order (when a description was given)."""
+
+    puppet: str
+    joints: tuple[JointServo, ...]
+    path: Path | None = None
+    created: str = ""
+    note: str = ""
+
+    @property
+    def checksum(self) -> str:
+        return calibration_checksum(self.puppet, self.joints)
+
+    def joint(self, name: str) -> JointServo:
+        for j in self.joints:
+            if j.name == name:
+                return j
+        raise PuppetError(f"{self.path}: no calibrated joint {name!r}")
+
+
+def calibration_dir() -> Path:
+    """The folder of shipped calibrations: $PUPPET_CALIBRATION_DIR, else ``calibration/``
+    beside the ``puppet`` package (a source checkout or an editable install), else
+    ``./calibration``."""
+    env = os.environ.get(CALIBRATION_ENV)
+    if env:
+        return Path(env)
+    beside = Path(__file__).resolve().parent.parent / "calibration"
+    if beside.is_dir():
+        return beside
+    return Path.cwd() / "calibration"
+
+
+def default_calibration_path(description: Description | str) -> Path:
+    name = description.name if isinstance(description, Description) else str(description)
+    return calibration_dir() / f"{name}.toml"
+
+
+def calibration_checksum(puppet: str, joints: Sequence[JointServo]) -> str:
+    """SHA-256 (hex) over the content that matters, independent of formatting and order of
+    keys: the puppet, the format version and each joint's numbers in file order."""
+    content = {
+        "puppet": puppet,
+        "format_version": FORMAT_VERSION,
+        "joints": [
+            [
+                j.name,
+                j.servo_id,
+                j.model,
+                j.zero_ticks,
+                j.direction,
+                repr(float(j.min_rad)),
+                repr(float(j.max_rad)),
+                j.homing_offset,
+            ]
+            for j in joints
+        ],
+    }
+    blob = json.dumps(content, sort_keys=True, separators=(",", ":")).encode()
+    return hashlib.sha256(blob).hexdigest()
+
+
+def load_calibration(path: str | Path, description: Description | str | None = None) -> Calibration:
+    """Read and check a calibration file; with a description, also check it matches it
+    (same joints, servo IDs and models) and return the joints in description order."""
+    path = Path(path)
+    if not path.is_file():
+        raise PuppetError(f"{path}: no such calibration file; run `puppet calibrate` to make one")
+    try:
+        data = tomllib.loads(path.read_text(encoding="utf-8"))
+    except tomllib.TOMLDecodeError as exc:
+        raise PuppetError(f"{path}: not valid TOML: {exc}") from None
+    extra = sorted(set(data) - _TOP_KEYS)
+    if extra:
+        raise PuppetError(f"{path}: unknown top-level key {extra[0]!r}; known: calibration, joint")
+    head = data.get("calibration")
+    if not isinstance(head, dict):
+        raise PuppetError(f"{path}: missing [calibration] table with puppet and format_version")
+    extra = sorted(set(head) - _HEAD_KEYS)
+    if extra:
+        raise PuppetError(f"{path}: [calibration] unknown key {extra[0]!r}")
+    if head.get("format_version") != FORMAT_VERSION:
+        raise PuppetError(
+            f"{path}: [calibration] format_version is {head.get('format_version')!r}; "
+            f"this program reads {FORMAT_VERSION}"
+        )
+    puppet = head.get("puppet")
+    if not isinstance(puppet, str) or not puppet:
+        raise PuppetError(f"{path}: [calibration] puppet must name the puppet")
+    raw = data.get("joint")
+    if not isinstance(raw, list) or not raw:
+        raise PuppetError(f"{path}: no [[joint]] entries")
+    joints = [_joint(path, i, entry) for i, entry in enumerate(raw)]
+    seen_names: dict[str, int] = {}
+    seen_ids: dict[int, str] = {}
+    for j in joints:
+        if j.name in seen_names:
+            raise PuppetError(f"{path}: [[joint]] {j.name!r} appears twice")
+        seen_names[j.name] = j.servo_id
+        if j.servo_id in seen_ids:
+            raise PuppetError(
+                f"{path}: [[joint]] {j.name!r} servo_id {j.servo_id} is already joint "
+                f"{seen_ids[j.servo_id]!r}"
+            )
+        seen_ids[j.servo_id] = j.name
+    if description is not None:
+        if not isinstance(description, Description):
+            description = load_description(description)
+        joints = _match(path, puppet, joints, description)
+    return Calibration(
+        puppet, tuple(joints), path, str(head.get("created", "")), str(head.get("note", ""))
+    )
+
+
+def _joint(path: Path, i: int, entry: dict) -> JointServo:
+    name = entry.get("name", f"#{i + 1}")
+    where = f"{path}: [[joint]] {name!r}"
+    extra = sorted(set(entry) - _JOINT_KEYS)
+    if extra:
+        raise PuppetError(
+            f"{where} unknown key {extra[0]!r}; known: {', '.join(sorted(_JOINT_KEYS))}"
+        )
+    for key in ("name", "servo_id", "model", "zero_ticks", "direction", "min_rad", "max_rad"):
+        if key not in entry:
+            raise PuppetError(f"{where} is missing key {key!r}")
+    for key in ("servo_id", "zero_ticks", "direction", "homing_offset"):
+        v = entry.get(key, 0)
+        if isinstance(v, bool) or not isinstance(v, int):
+            raise PuppetError(f"{where} {key} must be an integer, got {v!r}")
+    for key in ("min_rad", "max_rad"):
+        v = entry[key]
+        if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v):
+            raise PuppetError(f"{where} {key} must be a number of radians, got {v!r}")
+    try:
+        joint = JointServo(
+            name=str(entry["name"]),
+            servo_id=entry["servo_id"],
+            model=str(entry["model"]),
+            zero_ticks=entry["zero_ticks"],
+            direction=entry["direction"],
+            min_rad=float(entry["min_rad"]),
+            max_rad=float(entry["max_rad"]),
+            homing_offset=entry.get("homing_offset", 0),
+        )
+        joint.check_position_mode()
+    except HardwareError as exc:
+        raise PuppetError(f"{path}: {exc}") from None
+    return joint
+
+
+def _match(
+    path: Path, puppet: str, joints: list[JointServo], description: Description
+) -> list[JointServo]:
+    if puppet != description.name:
+        raise PuppetError(
+            f"{path}: calibration is for puppet {puppet!r}, not {description.name!r}; "
+            "give the right --calibration or recalibrate"
+        )
+    by_name = {j.name: j for j in joints}
+    for dj in description.joints:
+        cj = by_name.get(dj.name)
+        if cj is None:
+            raise PuppetError(
+                f"{path}: joint {dj.name!r} of {description.source} is not calibrated; "
+                "recalibrate (puppet calibrate)"
+            )
+        if cj.servo_id != dj.servo_id or cj.model.upper() != dj.model.upper():
+            raise PuppetError(
+                f"{path}: [[joint]] {dj.name!r} is servo {cj.servo_id} ({cj.model}) but "
+                f"{description.source} says servo {dj.servo_id} ({dj.model}); recalibrate"
+            )
+    unknown = sorted(set(by_name) - set(description.joint_names))
+    if unknown:
+        raise PuppetError(
+            f"{path}: [[joint]] {unknown[0]!r} is not a joint of {description.source}"
+        )
+    return [by_name[n] for n in description.joint_names]
+
+
+def format_calibration(
+    puppet: str, joints: Sequence[JointServo], created: str = "", note: str = ""
+) -> str:
+    """The file text: a commented header, then one [[joint]] per joint (SI units)."""
+    lines = [
+        "# Calibration: joint radians <-> servo ticks (written by `puppet calibrate`).",
+        "# zero_ticks: Present Position (after homing_offset) at joint angle 0;",
+        "# ticks = zero_ticks + direction * angle * 4096 / (2 pi); limits in rad.",
+        "# homing_offset is written to each servo's EEPROM (address 20) before moving.",
+        "",
+        "[calibration]",
+        f"puppet = {json.dumps(puppet)}",
+        f"format_version = {FORMAT_VERSION}",
+    ]
+    if created:
+        lines.append(f"created = {json.dumps(created)}")
+    if note:
+        lines.append(f"note = {json.dumps(note)}")
+    for j in joints:
+        lo, hi = j.limit_ticks
+        lines += [
+            "",
+            "[[joint]]",
+            f"name = {json.dumps(j.name)}",
+            f"servo_id = {j.servo_id}",
+            f"model = {json.dumps(j.model)}",
+            f"zero_ticks = {j.zero_ticks}",
+            f"direction = {j.direction}",
+            f"min_rad = {float(j.min_rad)!r}",
+            f"max_rad = {float(j.max_rad)!r}",
+            f"homing_offset = {j.homing_offset}",
+            f"# servo-side position limits: {lo}..{hi} ticks",
+        ]
+    return "\n".join(lines) + "\n"
+
+
+def save_calibration(
+    path: str | Path, puppet: str, joints: Sequence[JointServo], note: str = ""
+) -> Path | None:
+    """Write atomically (temporary file, fsync, rename); an existing file is kept as
+    ``<name>.<timestamp>.bak`` beside it. Returns the backup's path, if one was made."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    stamp = _dt.datetime.now(_dt.UTC).strftime("%Y-%m-%dT%H-%M-%S.%fZ")
+    text = format_calibration(
+        puppet, joints, created=_dt.datetime.now(_dt.UTC).isoformat(timespec="seconds"), note=note
+    )
+    tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
+    with open(tmp, "w", encoding="utf-8") as fh:
+        fh.write(text)
+        fh.flush()
+        os.fsync(fh.fileno())
+    backup = None
+    if path.exists():
+        backup = path.with_name(f"{path.name}.{stamp}.bak")
+        shutil.copy2(path, backup)
+    os.replace(tmp, path)
+    return backup
+
+
+def servo_limits(joint: JointServo) -> tuple[int, int]:
+    """Min/Max Position Limit register values matching the calibrated limits."""
+    lo, hi = joint.limit_ticks
+    return max(lo, POSITION_MODE_TICKS[0]), min(hi, POSITION_MODE_TICKS[1])
+
+
+def emulator_servos(calibration_path: str | Path | None = None) -> list:
+    """The default puppet's emulated servos, EEPROM as calibration left it.
+
+    With ``calibration_path`` None the shipped calibration of the default puppet is used.
+    Each servo gets its homing offset and position limits; the horns start where an
+    emulated servo starts (raw encoder 0), which the shipped calibration makes the zero pose.
+    """
+    from hardware.emulator import ServoSpec
+
+    path = Path(calibration_path) if calibration_path else default_calibration_path("dancer")
+    cal = load_calibration(path)
+    specs = []
+    for j in cal.joints:
+        lo, hi = servo_limits(j)
+        specs.append(
+            ServoSpec(
+                id=j.servo_id,
+                model=j.model,
+                registers={
+                    "homing_offset": j.homing_offset,
+                    "min_position_limit": lo,
+                    "max_position_limit": hi,
+                    "operating_mode": 3,
+                    "drive_mode": 0,
+                },
+            )
+        )
+    return specs
