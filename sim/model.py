@@ -14,6 +14,7 @@ from __future__ import annotations
 import importlib
 import math
 import os
+import re
 import tomllib
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
@@ -25,6 +26,7 @@ import numpy as np
 from sim.errors import ModelError
 from sim.expr import ExpressionError, evaluate
 
+_NAME = re.compile(r"[A-Za-z0-9_\-]+")
 LINK_KINDS = ("spring", "contact", "attraction", "exchange")
 AXES = "xyz"
 
@@ -248,6 +250,7 @@ class _Link:
     values: dict[str, Any]
     label: str
     where: str
+    custom: bool = False  # label given by the author (`name = ...`), not derived
 
 
 @dataclass
@@ -374,7 +377,9 @@ def _assemble(
             masses.append(m)
         for link in sub.links:
             link.a, link.b = f"{prefix}.{link.a}", f"{prefix}.{link.b}"
-            link.label = f"{prefix}.{link.label}"
+            link.label = (
+                f"{prefix}.{link.label}" if link.custom else f"{link.kind} {link.a}-{link.b}"
+            )
             links.append(link)
         for pname, pvalue in sub.params.items():
             all_params[f"{prefix}.{pname}"] = pvalue
@@ -499,13 +504,16 @@ def _read_masses(ctx: _Context, raw: Any, gravity: tuple[float, float, float]) -
     seen: set[str] = set()
     for k, table in enumerate(raw, 1):
         where = f"[[mass]] #{k}"
+        if isinstance(table, dict) and isinstance(table.get("name"), str):
+            where += f" '{table['name']}'"
         table = ctx.check_keys(table, _MASS_KEYS, where)
         name = table.get("name")
         if not isinstance(name, str) or not name:
             raise ctx.fail(where, "key 'name' is missing (every mass needs a name)")
-        if "." in name or name != name.strip():
-            raise ctx.fail(where, f"name '{name}' must not contain '.' or spaces at the ends")
-        where = f"[[mass]] #{k} '{name}'"
+        if not _NAME.fullmatch(name):
+            raise ctx.fail(
+                where, f"name '{name}' may hold only letters, digits, '_' and '-' (no '.')"
+            )
         if name in seen:
             raise ctx.fail(where, f"a mass named '{name}' already exists")
         seen.add(name)
@@ -552,8 +560,10 @@ def _read_links(ctx: _Context, raw: Any) -> list[_Link]:
             raise ctx.fail(
                 where, f"key 'kind' must be one of {', '.join(LINK_KINDS)}, not {kind!r}"
             )
-        table = ctx.check_keys(table, _LINK_COMMON | _LINK_KEYS[kind], where)
         between = table.get("between")
+        if isinstance(between, list) and len(between) == 2:
+            where = f"[[link]] #{k} ({kind} {between[0]}-{between[1]})"
+        table = ctx.check_keys(table, _LINK_COMMON | _LINK_KEYS[kind], where)
         if (
             not isinstance(between, list)
             or len(between) != 2
@@ -582,7 +592,7 @@ def _read_links(ctx: _Context, raw: Any) -> list[_Link]:
             _check_exchange(ctx, values, where)
         else:
             _check_spring_like(ctx, kind, values, where)
-        links.append(_Link(kind, a, b, values, label, f"{ctx.origin}: {where}"))
+        links.append(_Link(kind, a, b, values, label, f"{ctx.origin}: {where}", "name" in table))
     return links
 
 

@@ -69,6 +69,7 @@ class Trajectory:
         """Write CSV or NPZ by suffix, atomically (temp file + rename)."""
         path = Path(path)
         writer = _writer(path)
+        self.check_shapes(path)
         folder = path.parent if str(path.parent) else Path(".")
         if not folder.is_dir():
             raise ModelError(f"{path}: folder {folder} does not exist")
@@ -94,6 +95,17 @@ class Trajectory:
         if not path.is_file():
             raise ModelError(f"{path}: no such trajectory file")
         return _load_csv(path) if suffix == ".csv" else _load_npz(path)
+
+    def check_shapes(self, path: Path) -> None:
+        """Refuse inconsistent arrays before anything is written."""
+        frames, n = len(self.t), len(self.names)
+        if self.positions.shape != (frames, n, 3):
+            raise ModelError(
+                f"{path}: positions have shape {self.positions.shape}, expected {(frames, n, 3)}"
+            )
+        for key in ("kinetic", "potential", "total"):
+            if getattr(self, key).shape != (frames,):
+                raise ModelError(f"{path}: '{key}' must have one value per frame")
 
     def full_meta(self) -> dict[str, Any]:
         """The metadata as written to files."""

@@ -83,7 +83,10 @@ def run(args: argparse.Namespace) -> int:
     trajectory = sim.run(args.duration, args.rate)
     wall = time.perf_counter() - started
     if args.out:
-        path = trajectory.save(args.out)
+        try:
+            path = trajectory.save(args.out)
+        except OSError as exc:
+            raise ModelError(f"--out {args.out}: cannot write: {exc.strerror or exc}") from None
         print(f"wrote {len(trajectory)} frames of {len(model.names)} particles to {path}")
     else:
         print(summary(sim, trajectory, wall))
