@@ -165,6 +165,7 @@ class ServoBus:
         self._last_cycle_t: float | None = None
         self._sync_param_ids = [int(i) for i in self.table.ids]
         self._group: StatusGroupRead | None = None
+        self._plain_next = False  # after a blind fast-read failure: one plain read
 
     # ------------------------------------------------------------------ open / close
     def open(self) -> ServoBus:
@@ -637,7 +638,8 @@ class ServoBus:
 
         # -- read: fast where allowed; retry only the missing, plainly, while time allows --
         present_ticks = np.full(n, np.nan)
-        outcome = self._group.read(self.fast)
+        outcome = self._group.read(self.fast and not self._plain_next)
+        self._plain_next = False
         self._absorb(outcome, present_ticks)
         used_fast = outcome.fast
         missing = outcome.missing
@@ -661,14 +663,29 @@ class ServoBus:
         if missing:
             c["read_failures"] += 1
             silent: list[int] = []
+            unchecked: list[int] = []
             if blind:
-                # No per-servo answer at all: ping within the budget to name the silent one.
-                silent, unchecked = find_silent(self.ph, port, missing, deadline, _now)
+                # No per-servo answer at all: ping within the budget to name the silent one,
+                # and read plainly next cycle (a SYNC_READ names whoever does not answer).
+                ping_cost = port_timeout(port, *wire.ping_bytes(), 1)
+                silent, unchecked, codes = find_silent(
+                    self.ph, port, missing, deadline, _now, ping_cost
+                )
                 c["silent_pings"] += len(missing) - len(unchecked)
+                for code in codes:
+                    self._count_comm(code)
+                self._plain_next = True
             for sid in missing:
                 i = self._id_index(sid)
                 c["missed_reads"][names[i]] += 1
-                why = "silent (no answer to ping)" if sid in silent else "no status"
+                if sid in silent:
+                    why = "silent (no answer to ping)"
+                elif sid in unchecked:
+                    why = "no status (not pinged: cycle budget spent)"
+                elif blind:
+                    why = "no status (answers ping)"
+                else:
+                    why = "no status"
                 failures.append(f"{self.table.label(i)}: {why}")
         t2 = _now()
 
@@ -687,6 +704,7 @@ class ServoBus:
 
         t3 = _now()
         c["cycles"] += 1
+        c["retries"] += retries
         overrun = t3 - t0 > self.period_s
         c["overruns"] += overrun
         return CycleResult(

@@ -20,7 +20,7 @@ from __future__ import annotations
 from collections.abc import Iterable
 from dataclasses import dataclass, field
 
-from dynamixel_sdk import COMM_RX_CORRUPT, COMM_RX_TIMEOUT, COMM_SUCCESS, GroupSyncRead
+from dynamixel_sdk import COMM_RX_CORRUPT, COMM_SUCCESS, GroupSyncRead
 
 PKT_ID = 4
 PKT_ERROR = 8
@@ -80,14 +80,14 @@ class StatusGroupRead(GroupSyncRead):
         n = self.data_length
         while pending:
             packet, result = self.ph.rxPacket(self.port, False)
-            if result == COMM_RX_CORRUPT:
-                out.crc_errors += 1
-                if self.port.packet_timeout == 0:  # it ended on the timeout, not a bad CRC
-                    out.timeouts += 1
-                    break
+            if result == COMM_RX_CORRUPT and self.port.packet_timeout != 0:
+                out.crc_errors += 1  # a whole packet with a bad CRC: the next may be fine
                 continue
             if result != COMM_SUCCESS:
-                out.timeouts += result == COMM_RX_TIMEOUT
+                # The wait ended. It counts as a timeout only if some reply never came at
+                # all (a garbled reply already counted as a CRC error explains one missing).
+                if len(pending) > out.crc_errors:
+                    out.timeouts += 1
                 break
             pid = packet[PKT_ID]
             data = bytes(packet[PKT_PARAMETER0 + 1 : PKT_PARAMETER0 + 1 + n])
@@ -122,15 +122,20 @@ class StatusGroupRead(GroupSyncRead):
 
 
 def find_silent(
-    ph, port, ids: Iterable[int], deadline_s: float, clock
-) -> tuple[list[int], list[int]]:
-    """Ping ``ids`` one by one until ``deadline_s`` (on ``clock``): (silent, not checked)."""
+    ph, port, ids: Iterable[int], deadline_s: float, clock, ping_cost_s: float = 0.0
+) -> tuple[list[int], list[int], list[int]]:
+    """Ping ``ids`` one by one while a worst-case ping still fits before ``deadline_s``.
+
+    Returns (silent IDs, IDs not checked for lack of time, SDK result codes of failed pings).
+    """
     silent: list[int] = []
+    results: list[int] = []
     ids = list(ids)
     for k, i in enumerate(ids):
-        if clock() >= deadline_s:
-            return silent, ids[k:]
+        if clock() + ping_cost_s > deadline_s:
+            return silent, ids[k:], results
         _, result, _ = ph.ping(port, i)
         if result != COMM_SUCCESS:
             silent.append(i)
-    return silent, []
+            results.append(result)
+    return silent, [], results

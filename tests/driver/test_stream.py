@@ -5,7 +5,6 @@ import time
 import numpy as np
 
 
-
 def trajectory(n_joints: int, n_cycles: int, rate_hz: float = 100.0) -> np.ndarray:
     t = np.arange(n_cycles)[:, None] / rate_hz
     amplitude = np.linspace(0.4, -0.4, n_joints)[None, :]  # starts where the joints are (0)
@@ -71,7 +70,10 @@ def test_old_firmware_falls_back_to_plain_sync_read(kit):
 
 def test_fast_read_can_be_refused_by_option(kit):
     joints = kit.make_joints(range(1, 4))
-    with kit.emulated(kit.specs_for(joints)) as emu, kit.streaming(emu.port, joints, fast_read=False) as bus:
+    with (
+        kit.emulated(kit.specs_for(joints)) as emu,
+        kit.streaming(emu.port, joints, fast_read=False) as bus,
+    ):
         assert not bus.fast
         r = bus.cycle(np.zeros(3))
         assert not r.fast_read and r.read_ok

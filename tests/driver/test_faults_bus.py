@@ -1,0 +1,122 @@
+"""Failures on the bus: a silent servo is named, lossy links are fully accounted for,
+hardware errors are reported by joint and recovered only when asked."""
+
+import json
+import time
+
+import numpy as np
+import pytest
+
+
+def wait_for(predicate, timeout_s=3.0, step_s=0.01):
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        value = predicate()
+        if value:
+            return value
+        time.sleep(step_s)
+    return predicate()
+
+
+@pytest.mark.parametrize("fast_read", [None, False])
+def test_unplugged_servo_is_named_and_others_still_read(kit, fast_read):
+    joints = kit.make_joints(range(1, 9))
+    goal = np.zeros(8)
+    with (
+        kit.emulated(kit.specs_for(joints)) as emu,
+        kit.streaming(emu.port, joints, fast_read=fast_read) as bus,
+    ):
+        assert bus.cycle(goal).read_ok
+        emu.inject(5, "unplug")
+        r = bus.cycle(goal)
+        assert not r.read_ok
+        assert r.failures == ["servo 5 (j5): no status"]
+        assert np.isnan(r.present_rad[4])
+        assert np.isfinite(np.delete(r.present_rad, 4)).all()  # the retry read the others
+        assert bus.counters["missed_reads"]["j5"] == 1
+        assert sum(bus.counters["missed_reads"].values()) == 1
+        emu.inject(5, "replug")  # back, freshly powered: reads resume
+        assert wait_for(lambda: bus.cycle(goal).read_ok)
+
+
+def test_silent_servo_found_by_ping_when_the_fast_reply_is_lost(kit):
+    # retries=0: no plain re-read; the lost fast reply names nobody, so the driver pings
+    # (20 Hz: a budget of 50 ms leaves time to ping all four)
+    joints = kit.make_joints(range(1, 5))
+    with (
+        kit.emulated(kit.specs_for(joints)) as emu,
+        kit.streaming(emu.port, joints, retries=0, rate_hz=20.0) as bus,
+    ):
+        emu.inject(3, "unplug")
+        emu.set_faults(drop=1.0)  # every instruction lost: the fast read times out
+        r = bus.cycle(np.zeros(4))
+        emu.set_faults()
+        assert not r.read_ok and len(r.failures) == 4
+        # the pings went out while the link was still dead: nobody answers, all are named
+        assert all("silent" in f for f in r.failures)
+        # link back, servo 3 still unplugged: after a blind failure the next cycle reads
+        # with a plain SYNC_READ, which names exactly who does not answer
+        r = bus.cycle(np.zeros(4))
+        assert not r.fast_read
+        assert r.failures == ["servo 3 (j3): no status"]
+        assert np.isfinite(np.delete(r.present_rad, 2)).all()
+        emu.inject(3, "replug")
+        assert wait_for(lambda: bus.cycle(np.zeros(4)).read_ok)
+
+
+def test_lossy_link_every_failure_counted_none_unreported(kit, tmp_path):
+    """2 % of instructions dropped, 1 % of replies with a bad CRC, 6000 cycles (60 s at
+    100 Hz, run back to back): the stream completes; every unread servo is in the cycle's
+    failures; the driver's timeout and CRC counts match what the emulator did to the bytes;
+    every goal write the emulator lost is one it dropped on purpose."""
+    n, cycles = 12, 6000
+    joints = kit.make_joints(range(1, n + 1))
+    trace = tmp_path / "bus.jsonl"
+    t = np.arange(cycles)[:, None] / 100.0
+    goals = np.linspace(0.3, -0.3, n)[None, :] * np.sin(2 * np.pi * 0.5 * t)
+    results = []
+    emu_cm = kit.emulated(kit.specs_for(joints), trace=trace, seed=7)
+    with emu_cm as emu, kit.streaming(emu.port, joints, telemetry_hz=10.0) as bus:
+        emu.set_faults(drop=0.02, corrupt=0.01)
+        for g in goals:
+            results.append(bus.cycle(g))
+        emu.set_faults()
+        counters = emu.counters()
+        histories = [[v for _, v in emu.history(j.servo_id, "goal_position")] for j in joints]
+    assert len(results) == cycles
+    c = bus.counters
+    # -- none unreported: each unread servo is NaN and named; counters add up ---------------
+    unread = 0
+    for r in results:
+        nan = np.flatnonzero(np.isnan(r.present_rad))
+        named = {f.split(":")[0] for f in r.failures}
+        assert {bus.table.label(i) for i in nan} == named
+        assert r.read_ok == (len(nan) == 0)
+        unread += len(nan)
+    assert unread == sum(c["missed_reads"].values()) > 0
+    assert c["read_failures"] == sum(not r.read_ok for r in results)
+    assert c["retries"] == sum(r.retries for r in results) > 0
+    # -- every failure counted: compare with what the emulator did (from its trace) -------
+    dropped: dict[str, int] = {}
+    corrupt_replies = 0
+    with trace.open() as f:
+        for line in f:
+            rec = json.loads(line)
+            if rec.get("note") == "dropped (fault)":
+                dropped[rec["inst"]] = dropped.get(rec["inst"], 0) + 1
+    corrupt_replies = counters["corrupted"]
+    dropped_total = sum(dropped.values())
+    assert dropped_total == counters["dropped"] > 0
+    writes_lost = dropped.get("SYNC_WRITE", 0)
+    reads_lost = dropped_total - writes_lost
+    slack = 3 + cycles // 500  # a reply late on a loaded machine may look lost
+    assert reads_lost <= c["timeouts"] <= reads_lost + slack
+    assert corrupt_replies - slack <= c["crc_errors"] <= corrupt_replies
+    # goal writes: the emulator missed exactly the SYNC_WRITEs it dropped
+    sent = np.array([r.goal_ticks for r in results])
+    for k in range(n):
+        assert len(histories[k]) == 1 + cycles - writes_lost
+    lost = cycles - (len(histories[0]) - 1)
+    assert lost == writes_lost
+    assert set(histories[0][1:]) <= set(sent[:, 0].tolist())
+    assert bus.telemetry, "telemetry still got its slots on a lossy link"
