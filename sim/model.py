@@ -158,7 +158,7 @@ def load_model(
     if path.suffix or os.sep in text or "/" in text:
         raise ModelError(f"{text}: no such model file")
     doc = verb_document(text, overrides, tempo, quality)
-    model = model_from_document(doc, origin=f"verb:{text}", overrides=None)
+    model = model_from_document(doc, f"verb:{text}", _param_overrides(doc, overrides))
     return _with_extras(model, tempo=tempo, quality=tuple(quality))
 
 
@@ -453,7 +453,23 @@ def _assemble_part(
         doc = verb_document(verb, values, None, ())
     except ModelError as exc:
         raise ctx.fail(where, str(exc)) from None
-    return _assemble(doc, key, {}, Path.cwd(), (*stack, key))
+    return _assemble(doc, key, _param_overrides(doc, values), Path.cwd(), (*stack, key))
+
+
+def _param_overrides(
+    doc: Mapping[str, Any], overrides: Mapping[str, float] | None
+) -> dict[str, float]:
+    """The overrides a verb's document declares in `[params]`.
+
+    A verb receives all overrides in `build()` and may fold them into its document itself;
+    applying the ones its `[params]` declare once more is then harmless, and it makes a
+    verb that simply returns `[params]` with defaults work too. Names a verb does not
+    declare are its own to accept or refuse.
+    """
+    params = doc.get("params", {})
+    if not isinstance(params, Mapping):
+        return {}
+    return {k: float(v) for k, v in (overrides or {}).items() if k in params}
 
 
 def _resolve_params(
