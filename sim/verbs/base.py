@@ -1,0 +1,226 @@
+"""What a built-in verb is: documented parameters, a beat count, and a document builder.
+
+A verb builds the same document a person would write in a model file (`[model]`,
+`[params]`, `[[mass]]`, `[[link]]`, `[landmarks]`, `[[part]]`), so a built-in can be shown
+with `puppet verbs NAME --show`, saved, edited and run like any other model. Everything a
+user may tune is a numeric parameter (the CLI's `--set NAME=VALUE` and a `[[part]] set`
+table both carry numbers), so presets such as sway's shape are small integer codes that
+`puppet verbs NAME` lists.
+
+Tempo and the paper's qualities are parameters too (`bpm`, `weight`, `time`, `flow`): a
+figure that includes a verb as a `[[part]]` can set them in its `set` table, and
+`--tempo` / `--quality` simply fill them in.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+from sim.errors import ModelError
+from sim.verbs import quality as quality_words
+
+DT = 0.001  # s: every built-in runs at 1 kHz (the tempo formulas use this exact step)
+
+
+@dataclass(frozen=True)
+class Param:
+    """One documented, tunable number of a verb."""
+
+    name: str
+    unit: str
+    meaning: str
+    default: float
+    choices: Mapping[int, str] = field(default_factory=dict)  # preset codes -> names
+
+    def describe_choices(self) -> str:
+        return ", ".join(f"{k} = {v}" for k, v in self.choices.items())
+
+
+# Parameters every verb has: the tempo and the three Laban-style efforts of the paper.
+COMMON_PARAMS: tuple[Param, ...] = (
+    Param("bpm", "beats/min", "tempo: the verb's cycle spans its documented beats", 120.0),
+    Param(
+        "weight",
+        "-1..1",
+        "effort weight: -1 light (masses x0.5) .. +1 heavy (masses x2)",
+        0.0,
+    ),
+    Param(
+        "time",
+        "-1..1",
+        "effort time: -1 sustained (soft start, less damping) .. +1 sudden (strong start, "
+        "quick decay)",
+        0.0,
+    ),
+    Param(
+        "flow",
+        "-1..1",
+        "effort flow: -1 free / soft (supple inner links) .. +1 bound / stressed (stiff, "
+        "held inner links)",
+        0.0,
+    ),
+)
+
+Builder = Callable[[dict[str, float]], dict[str, Any]]
+
+
+@dataclass(frozen=True)
+class Verb:
+    """A dance verb or figure of the paper, as the simplest mass-interaction model."""
+
+    name: str
+    summary: str
+    section: str
+    beats: float  # beats per cycle (the unit `bpm` refers to)
+    cycle: str  # what one cycle is, in words (for `puppet verbs NAME`)
+    view: str  # preferred picture: "floor" (x-y), "front" (y-z), "side" (x-z), "3d"
+    params: tuple[Param, ...]
+    builder: Builder = field(repr=False)
+
+    @property
+    def all_params(self) -> tuple[Param, ...]:
+        return (*self.params, *COMMON_PARAMS)
+
+    def defaults(self) -> dict[str, float]:
+        return {p.name: float(p.default) for p in self.all_params}
+
+    def resolve(
+        self,
+        overrides: Mapping[str, float] | None = None,
+        tempo: float | None = None,
+        quality: Sequence[str] = (),
+    ) -> dict[str, float]:
+        """Defaults, then `--quality` words, then explicit overrides, then `--tempo`."""
+        values = self.defaults()
+        values.update(quality_words.efforts(quality, where=f"verb:{self.name}"))
+        known = {p.name: p for p in self.all_params}
+        for key, value in (overrides or {}).items():
+            if key not in known:
+                raise ModelError(
+                    f"verb:{self.name}: [params]: unknown parameter '{key}' "
+                    f"(known: {', '.join(known)}; `puppet verbs {self.name}` explains them)"
+                )
+            try:
+                number = float(value)
+            except (TypeError, ValueError):
+                number = math.nan
+            if not math.isfinite(number):
+                raise ModelError(
+                    f"verb:{self.name}: [params]: '{key}' must be a finite number, not {value!r}"
+                )
+            param = known[key]
+            if param.choices and (number != round(number) or round(number) not in param.choices):
+                raise ModelError(
+                    f"verb:{self.name}: [params]: '{key}' = {value!r} is not one of "
+                    f"{param.describe_choices()}"
+                )
+            values[key] = number
+        if tempo is not None:
+            values["bpm"] = float(tempo)
+        if not (values["bpm"] > 0 and math.isfinite(values["bpm"])):
+            raise ModelError(
+                f"verb:{self.name}: tempo must be a positive number of beats per minute, "
+                f"not {values['bpm']:g}"
+            )
+        for effort in ("weight", "time", "flow"):
+            if not -1.0 <= values[effort] <= 1.0:
+                raise ModelError(
+                    f"verb:{self.name}: [params]: '{effort}' must be within -1..1, "
+                    f"not {values[effort]:g}"
+                )
+        return values
+
+    def build(
+        self,
+        overrides: Mapping[str, float] | None = None,
+        tempo: float | None = None,
+        quality: Sequence[str] = (),
+    ) -> dict[str, Any]:
+        """The model document (a dict shaped like a parsed TOML model file)."""
+        values = self.resolve(overrides, tempo, quality)
+        doc = self.builder(values)
+        doc.setdefault("params", {}).update(values)
+        return doc
+
+    def period_s(self, bpm: float) -> float:
+        """The cycle period, in seconds, at `bpm` beats per minute."""
+        return self.beats * 60.0 / bpm
+
+
+# ----------------------------------------------------------------------------- documents
+
+
+def model_table(name: str, description: str, gravity: bool = False) -> dict[str, Any]:
+    table: dict[str, Any] = {"name": name, "description": description, "dt": DT}
+    if gravity:
+        table["gravity"] = [0.0, 0.0, -9.81]
+    return table
+
+
+def vec(*xs: float) -> list[float]:
+    """A TOML-friendly position/velocity list (rounded so --show output stays readable)."""
+    return [_tidy(x) for x in xs]
+
+
+def _tidy(x: float) -> float:
+    return float(f"{float(x):.12g}") + 0.0
+
+
+def mass(name: str, kg: float, position: Sequence[float], velocity: Sequence[float] = ()) -> dict:
+    entry: dict[str, Any] = {"name": name, "mass": _tidy(kg), "position": vec(*position)}
+    if velocity and any(velocity):
+        entry["velocity"] = vec(*velocity)
+    return entry
+
+
+def fixed(name: str, position: Sequence[float]) -> dict:
+    return {"name": name, "fixed": True, "position": vec(*position)}
+
+
+def spring(
+    a: str,
+    b: str,
+    stiffness: float,
+    damping: float = 0.0,
+    rest_length: float | None = None,
+    axes: str | None = None,
+    name: str | None = None,
+) -> dict:
+    entry: dict[str, Any] = {"kind": "spring", "between": [a, b], "stiffness": _tidy(stiffness)}
+    if damping:
+        entry["damping"] = _tidy(damping)
+    if rest_length is not None:
+        entry["rest_length"] = _tidy(rest_length)
+    if axes:
+        entry["axes"] = axes
+    if name:
+        entry["name"] = name
+    return entry
+
+
+def exchange(
+    a: str,
+    b: str,
+    repulsive: float | None = None,
+    attractive: float | None = None,
+    axes: str = "x",
+    transfer: str = "full",
+    name: str | None = None,
+) -> dict:
+    entry: dict[str, Any] = {"kind": "exchange", "between": [a, b], "axes": axes}
+    if repulsive is not None:
+        entry["repulsive"] = _tidy(repulsive)
+    if attractive is not None:
+        entry["attractive"] = _tidy(attractive)
+    if transfer != "full":
+        entry["transfer"] = transfer
+    if name:
+        entry["name"] = name
+    return entry
+
+
+def choice(values: Mapping[str, float], name: str) -> int:
+    return round(values[name])

@@ -1,0 +1,413 @@
+"""Basin-triggered verbs (paper section 4): sway, squat down, develop, turn.
+
+Coordinates: metres, z up, x forward, y to the dancer's left; the pelvis stands at about
+0.9 m, feet on the floor z = 0. Each builder returns a model document (see base.py).
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+
+from sim.verbs import quality as q
+from sim.verbs import tempo
+from sim.verbs.base import DT, Param, Verb, choice, fixed, mass, model_table, spring
+
+PELVIS_Z = 0.9
+G = 9.81
+
+# ----------------------------------------------------------------------------- sway
+
+SWAY_SHAPES = {0: "circle", 1: "eight", 2: "U"}
+# The stationary "cup" orbit of the 2:1 swinging spring: forward offset B = C * A^2 / L at
+# the lateral extremes (found numerically for this model; a U that keeps its shape).
+U_CUP = 1.875
+
+
+def build_sway(v: dict[str, float]) -> dict[str, Any]:
+    """Two masses (basin, anchor) and one spring; a constant pull gives the spring tension.
+
+    The anchor stands `reach` in front of the basin and the basin is pulled back by a
+    constant force F (the weight it carries on its heels): the spring is then stretched to
+    `reach` at rest, its axial stiffness k acts forward-back (x) and its tension F gives the
+    lateral (y) stiffness F / reach. With rest length 0 both are equal and the hip circles;
+    with rest length 3/4 reach the forward-back frequency is twice the lateral one (the
+    2:1 swinging spring): the hip draws an eight or a U depending on the phase it starts with.
+    """
+    shape = choice(v, "shape")
+    m = v["basin_mass"] * q.mass_factor(v)
+    reach = v["reach"]
+    amp = v["amplitude"] * q.impulse_factor(v)
+    z = v["damping"] * q.motor_damping_factor(v)
+    w = tempo.omega(v["bpm"], SWAY.beats)
+    ratio = 0.0 if shape == 0 else 0.75
+    # the lateral mode: a mass m on the lateral stiffness F / reach (damped only if circle:
+    # a rest-length spring's damper acts along the link, i.e. forward-back)
+    carried = m + v["load_mass"] * q.mass_factor(v)
+    k_lat = tempo.stiffness(carried, w, DT, z if shape == 0 else 0.0)
+    k = k_lat / (1.0 - ratio)
+    pull = k * reach * (1.0 - ratio)
+    if shape == 0:  # circle: start at the left, moving forward
+        pos, vel = (0.0, amp, PELVIS_Z), (amp * w, 0.0, 0.0)
+    elif shape == 1:  # eight: through the centre, forward-back at twice the lateral rate
+        b = U_CUP * amp * amp / reach
+        pos, vel = (0.0, 0.0, PELVIS_Z), (2.0 * w * b, amp * w, 0.0)
+    else:  # U: from the left extreme, pulled back by the cup offset
+        b = U_CUP * amp * amp / reach
+        pos, vel = (-b, amp, PELVIS_Z), (0.0, 0.0, 0.0)
+    basin = mass("basin", m, pos, vel)
+    basin["force"] = [-pull, 0.0, 0.0]
+    return {
+        "model": model_table("sway", f"to sway (paper 4.1): the hip draws a {SWAY_SHAPES[shape]}"),
+        "mass": [basin, fixed("anchor", (reach, 0.0, PELVIS_Z))],
+        "link": [
+            spring(
+                "basin",
+                "anchor",
+                k,
+                z,
+                rest_length=ratio * reach,
+                axes="xy",
+                name="sway spring",
+            )
+        ],
+        "landmarks": {"pelvis": "basin"},
+    }
+
+
+SWAY = Verb(
+    name="sway",
+    summary="2 masses, 1 spring: the hip circles, draws an eight or swings in a U",
+    section="4.1",
+    beats=2.0,
+    cycle="one side-to-side (left-right-left) hip cycle",
+    view="floor",
+    params=(
+        Param("shape", "code", "hip path", 0, SWAY_SHAPES),
+        Param("basin_mass", "kg", "mass of the basin (the motor)", 10.0),
+        Param("amplitude", "m", "lateral reach of the hip from its centre", 0.06),
+        Param("reach", "m", "distance from the basin to the spring's anchor in front", 0.5),
+        Param("damping", "N s/m", "damper of the spring (0: a sustained sway)", 0.0),
+        Param("load_mass", "kg", "mass the basin drives through links (figures)", 0.0),
+    ),
+    builder=build_sway,
+)
+
+# ----------------------------------------------------------------------------- squat down
+
+
+def squat_geometry(v: dict[str, float]) -> dict[str, np.ndarray]:
+    """Hip, knee and foot of the standing leg, knee slightly bent toward `knee_azimuth`."""
+    side = 1.0 if v["side"] >= 0 else -1.0
+    y = side * v["hip_width"] / 2.0
+    hip = np.array([0.0, y, PELVIS_Z])
+    foot = np.array([0.0, y, 0.0])
+    a = v["knee_azimuth"]
+    out = np.array([math.cos(a), side * math.sin(a), 0.0])
+    knee = 0.5 * (hip + foot) + v["knee_bend"] * out
+    return {"hip": hip, "knee": knee, "foot": foot, "out": out}
+
+
+def squat_effective_mass(v: dict[str, float], m_hip: float, m_knee: float) -> float:
+    """Mass the hip's vertical bounce carries at the squatted rest pose (knee included).
+
+    With equal thigh and shin the knee sits at half the hip height and moves outward by
+    dr/dz = -(z/2) / (2 r) per metre of hip descent, so it adds m_knee (1/4 + (dr/dz)^2).
+    """
+    g = squat_geometry(v)
+    seg = float(np.linalg.norm(g["hip"] - g["knee"]))
+    z_rest = PELVIS_Z - v["depth"]
+    r = math.sqrt(max(seg * seg - (z_rest / 2.0) ** 2, 1e-9))
+    drdz = (z_rest / 2.0) / (2.0 * r)
+    return m_hip + m_knee * (0.25 + drdz * drdz)
+
+
+def build_squat(v: dict[str, float]) -> dict[str, Any]:
+    """Hip, knee, foot: a triangle of three visco-elastic links (paper figure 2).
+
+    The thigh and shin links are stiff (the leg keeps its length); the hip-foot link is the
+    soft one the hip sinks on under its own weight. The knee, the lightest mass, is pushed
+    down and outward as the triangle folds; the foot's reaction brings it back to a static
+    balance. The hip is held over the foot by a horizontal spring to a guide (what the rest
+    of the body does); in salsa the sway's basin takes that role.
+    """
+    side = 1.0 if v["side"] >= 0 else -1.0
+    suffix = "l" if side > 0 else "r"
+    g = squat_geometry(v)
+    mf = q.mass_factor(v)
+    m_hip, m_knee = v["hip_mass"] * mf, v["knee_mass"] * mf
+    w = tempo.omega(v["bpm"], SQUAT.beats)
+    m_eff = squat_effective_mass(v, m_hip, m_knee)
+    z_hf = 2.0 * v["damping_ratio"] * m_eff * w * q.motor_damping_factor(v)
+    k_hf = tempo.stiffness(m_eff, w, DT, z_hf)
+    # rest length chosen so the static balance is `depth` below the start, whatever k is
+    weight = (m_hip + m_knee / 2.0) * G
+    rest_hf = PELVIS_Z - v["depth"] + weight / k_hf
+    k_seg = v["leg_stiffness"] * q.inner_stiffness_factor(v)
+    z_seg = v["leg_damping"] * q.inner_damping_factor(v)
+    masses = [
+        mass("hip", m_hip, g["hip"]),
+        mass("knee", m_knee, g["knee"]),
+        fixed("foot", g["foot"]),
+    ]
+    links = [
+        spring("hip", "knee", k_seg, z_seg, name="thigh"),
+        spring("knee", "foot", k_seg, z_seg, name="shin"),
+        spring("hip", "foot", k_hf, z_hf, rest_length=rest_hf, name="fold"),
+    ]
+    if v["guide_stiffness"] > 0:
+        masses.append(fixed("guide", g["hip"]))
+        links.append(
+            spring(
+                "hip",
+                "guide",
+                v["guide_stiffness"],
+                v["guide_damping"],
+                rest_length=0.0,
+                axes="xy",
+                name="guide",
+            )
+        )
+    return {
+        "model": model_table("squat-down", "to squat down (paper 4.2)", gravity=True),
+        "mass": masses,
+        "link": links,
+        "landmarks": {f"hip_{suffix}": "hip", f"knee_{suffix}": "knee", f"foot_{suffix}": "foot"},
+    }
+
+
+SQUAT = Verb(
+    name="squat-down",
+    summary="hip, knee, foot triangle: the light knee folds down and out, then settles",
+    section="4.2",
+    beats=2.0,
+    cycle="one bounce of the hip on the folding leg (down on the first beat)",
+    view="front",
+    params=(
+        Param("side", "code", "which leg", 1, {1: "left", -1: "right"}),
+        Param("hip_mass", "kg", "mass of the hip (sinks under its weight)", 8.0),
+        Param("knee_mass", "kg", "mass of the knee (the smallest)", 0.5),
+        Param("depth", "m", "how far the hip rests below its start", 0.15),
+        Param("damping_ratio", "1", "damping of the hip's bounce (fraction of critical)", 0.2),
+        Param("leg_stiffness", "N/m", "thigh and shin links (the leg keeps its length)", 2.0e4),
+        Param("leg_damping", "N s/m", "thigh and shin dampers", 5.0),
+        Param("knee_bend", "m", "initial knee offset from the hip-foot line", 0.03),
+        Param("knee_azimuth", "rad", "knee direction: 0 forward, pi/2 straight out", 0.6),
+        Param("hip_width", "m", "distance between the two hips", 0.2),
+        Param("guide_stiffness", "N/m", "horizontal hold of the hip (0: no guide)", 3000.0),
+        Param("guide_damping", "N s/m", "damper of the hold", 60.0),
+    ),
+    builder=build_squat,
+)
+
+# ----------------------------------------------------------------------------- develop
+
+DEVELOP_STYLES = {0: "fluid", 1: "jerky"}
+# per style: (hand kg, finger kg, forearm N/m, hand link N/m, damping N s/m per link)
+_DEVELOP_CHAIN = {0: (0.6, 0.3, 150.0, 40.0, 3.0), 1: (0.25, 0.05, 3000.0, 1500.0, 0.2)}
+
+
+def develop_pose(side: float, folded: float) -> dict[str, np.ndarray]:
+    """Shoulder, elbow, hand, finger: the developed arm out to the side and a little forward."""
+    shoulder = np.array([0.0, side * 0.2, 1.45])
+    out = np.array([0.35, side * 0.93, 0.1])
+    out /= np.linalg.norm(out)
+    elbow = shoulder + 0.28 * out
+    hand = elbow + 0.26 * out
+    finger = hand + 0.09 * out
+    # folded start: the elbow lowered toward the body by `folded` radians about the shoulder
+    down = np.array([0.0, 0.0, -1.0])
+    axis = np.cross(out, down)
+    axis /= np.linalg.norm(axis)
+
+    def rot(p: np.ndarray, ang: float) -> np.ndarray:
+        r = p - shoulder
+        c, s = math.cos(ang), math.sin(ang)
+        return shoulder + r * c + np.cross(axis, r) * s + axis * (axis @ r) * (1 - c)
+
+    return {
+        "shoulder": shoulder,
+        "target": elbow,
+        "elbow": rot(elbow, folded),
+        "hand": rot(hand, folded),
+        "finger": rot(finger, folded),
+    }
+
+
+def build_develop(v: dict[str, float]) -> dict[str, Any]:
+    """Shoulder (fixed), elbow, hand, finger on visco-elastic links; the elbow is pulled.
+
+    The motor is a spring pulling the elbow toward the developed pose. The elbow starts
+    folded and unfolds; hand and finger only follow through their links, so the motion
+    runs down the arm like a wave (paper figure 3). Soft, heavy, damped links give the
+    fluid development; stiff, light, barely damped ones the jerky, rigid-like one.
+    """
+    side = 1.0 if v["side"] >= 0 else -1.0
+    suffix = "l" if side > 0 else "r"
+    style = choice(v, "style")
+    p = develop_pose(side, v["fold"] * q.impulse_factor(v))
+    mf = q.mass_factor(v)
+    m_hand, m_finger, k_fore, k_hand, z_chain = _DEVELOP_CHAIN[style]
+    m_el = v["elbow_mass"] * mf
+    m_hand, m_finger = m_hand * mf, m_finger * mf
+    k_fore *= q.inner_stiffness_factor(v) * mf
+    k_hand *= q.inner_stiffness_factor(v) * mf
+    z_chain *= q.inner_damping_factor(v)
+    w = tempo.omega(v["bpm"], DEVELOP.beats)
+    z_pull = v["pull_damping"] * q.motor_damping_factor(v)
+    # the elbow carries the whole arm when the development is slow against the chain
+    k_pull = tempo.stiffness(m_el + m_hand + m_finger, w, DT, z_pull)
+    return {
+        "model": model_table("develop", f"to develop (paper 4.3), {DEVELOP_STYLES[style]}"),
+        "mass": [
+            fixed("shoulder", p["shoulder"]),
+            mass("elbow", m_el, p["elbow"]),
+            mass("hand", m_hand, p["hand"]),
+            mass("finger", m_finger, p["finger"]),
+            fixed("motor", p["target"]),
+        ],
+        "link": [
+            spring("shoulder", "elbow", v["upper_arm_stiffness"] * mf, 0.0, name="upper arm"),
+            spring("elbow", "hand", k_fore, z_chain, name="forearm"),
+            spring("hand", "finger", k_hand, z_chain, name="hand"),
+            spring("elbow", "motor", k_pull, z_pull, rest_length=0.0, name="pull"),
+        ],
+        "landmarks": {
+            f"shoulder_{suffix}": "shoulder",
+            f"elbow_{suffix}": "elbow",
+            f"hand_{suffix}": "hand",
+        },
+    }
+
+
+DEVELOP = Verb(
+    name="develop",
+    summary="shoulder-elbow-hand-finger chain pulled at the elbow: a wave to the fingers",
+    section="4.3",
+    beats=4.0,
+    cycle="one unfold-fold of the arm",
+    view="front",
+    params=(
+        Param("style", "code", "propagation along the arm", 0, DEVELOP_STYLES),
+        Param("side", "code", "which arm", 1, {1: "left", -1: "right"}),
+        Param("elbow_mass", "kg", "mass of the elbow (the pulled point)", 1.5),
+        Param("fold", "rad", "how folded the arm starts (elbow angle below the pose)", 0.7),
+        Param("upper_arm_stiffness", "N/m", "shoulder-elbow link", 5000.0),
+        Param("pull_damping", "N s/m", "damper of the pull (0: it keeps developing)", 0.0),
+    ),
+    builder=build_develop,
+)
+
+# ----------------------------------------------------------------------------- turn
+
+TURN_SIDES = {0: "equal", 1: "left heavier", -1: "right heavier"}
+
+
+def turn_pose(v: dict[str, float]) -> dict[str, np.ndarray]:
+    """The rest pose: the left foot a little forward, the right one back (the weight
+    transfer that starts a turn). Not coplanar: a flat tetrahedron would have no first-order
+    stiffness against the twist."""
+    half_hip, half_foot, lead = v["hip_width"] / 2.0, v["stance"] / 2.0, v["lead"] / 2.0
+    return {
+        "hip_l": np.array([0.0, half_hip, PELVIS_Z]),
+        "hip_r": np.array([0.0, -half_hip, PELVIS_Z]),
+        "foot_l": np.array([lead, half_foot, 0.0]),
+        "foot_r": np.array([-lead, -half_foot, 0.0]),
+    }
+
+
+_TURN_NAMES = ("hip_l", "hip_r", "foot_l", "foot_r")
+_TURN_PAIRS = [(a, b) for a in range(4) for b in range(a + 1, 4)]
+
+
+def build_turn(v: dict[str, float]) -> dict[str, Any]:
+    """Two hips and two feet, six links (every pair): a small hip rotation twists the body.
+
+    The links' rest lengths are those of the straight pose; the hips start rotated by
+    `twist` about the vertical axis, so the torsion between hips and feet makes the hip
+    line turn back and forth (the helix of paper figure 4). With one side heavier the
+    heavier hip moves less: the turning axis shifts to that side.
+    """
+    rest = turn_pose(v)
+    mf = q.mass_factor(v)
+    heavy = choice(v, "heavy_side")
+    masses = {
+        "hip_l": v["hip_mass"],
+        "hip_r": v["hip_mass"],
+        "foot_l": v["foot_mass"],
+        "foot_r": v["foot_mass"],
+    }
+    if heavy:
+        for name in ("hip_l", "foot_l") if heavy > 0 else ("hip_r", "foot_r"):
+            masses[name] *= v["heavy_ratio"]
+    masses = {k: m * mf for k, m in masses.items()}
+    # the start: hips turned by `twist` about the vertical through their middle
+    twist = v["twist"] * q.impulse_factor(v)
+    c, s = math.cos(twist), math.sin(twist)
+    start = dict(rest)
+    for name in ("hip_l", "hip_r"):
+        x, y, z = rest[name]
+        start[name] = np.array([c * x - s * y, s * x + c * y, z])
+    # stiffness: relative stiffnesses scaled so the torsion mode the twist excites sits
+    # on the beat (every eigenvalue scales with a common factor)
+    positions = np.array([rest[n] for n in _TURN_NAMES])
+    relative = {(0, 1): 1.0, (2, 3): 1.0}
+    base = [(a, b, relative.get((a, b), 1.0)) for a, b in _TURN_PAIRS]
+    kmat = tempo.stiffness_matrix(positions, base)
+    m3 = np.repeat([masses[n] for n in _TURN_NAMES], 3)
+    disp = np.concatenate([start[n] - rest[n] for n in _TURN_NAMES])
+    lam1 = tempo.dominant_mode(kmat, m3, disp)
+    w = tempo.omega(v["bpm"], TURN.beats)
+    # stiffness-proportional damping: every link z = beta k gives the mode rate beta lambda
+    zeta = v["damping_ratio"] * q.motor_damping_factor(v)
+    beta = 2.0 * zeta / w
+    lam = tempo.per_mass_eigenvalue(w, DT, 0.0)
+    for _ in range(50):  # fixed point: the rate depends on lambda itself
+        lam = tempo.per_mass_eigenvalue(w, DT, beta * lam)
+    scale = lam / lam1
+    inner = q.inner_stiffness_factor(v)
+    links = []
+    for a, b, rel in base:
+        k = rel * scale
+        # hip-hip and foot-foot links are inner (the body's own holding): flow stiffens them
+        if (a, b) in relative:
+            k *= inner
+        links.append(
+            spring(
+                _TURN_NAMES[a],
+                _TURN_NAMES[b],
+                k,
+                beta * k,
+                rest_length=float(np.linalg.norm(positions[b] - positions[a])),
+            )
+        )
+    return {
+        "model": model_table("turn", f"to turn (paper 4.4), {TURN_SIDES[heavy]}"),
+        "mass": [mass(n, masses[n], start[n]) for n in _TURN_NAMES],
+        "link": links,
+        "landmarks": {n: n for n in _TURN_NAMES},
+    }
+
+
+TURN = Verb(
+    name="turn",
+    summary="2 hips + 2 feet, 6 links: a small hip rotation gives a torsion (helix)",
+    section="4.4",
+    beats=2.0,
+    cycle="one back-and-forth of the hip line's yaw",
+    view="floor",
+    params=(
+        Param("heavy_side", "code", "which side is heavier", 0, TURN_SIDES),
+        Param("heavy_ratio", "1", "mass factor of the heavier side's hip and foot", 3.0),
+        Param("hip_mass", "kg", "mass of each hip", 5.0),
+        Param("foot_mass", "kg", "mass of each foot", 5.0),
+        Param("twist", "rad", "initial rotation of the hips relative to the feet", 0.15),
+        Param("hip_width", "m", "distance between the hips", 0.24),
+        Param("stance", "m", "lateral distance between the feet", 0.3),
+        Param("lead", "m", "how far the left foot is ahead of the right", 0.2),
+        Param("damping_ratio", "1", "damping of the torsion (fraction of critical)", 0.0),
+    ),
+    builder=build_turn,
+)

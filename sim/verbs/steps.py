@@ -1,0 +1,305 @@
+"""Feet-triggered verbs (paper section 5): foot step, walk, half turns, swinging steps.
+
+The motor is outside the body: a "virtual momentum exchange" with an imaginary medium (or
+between the feet) stops a foot and restarts it with the same motion quantity. Exchanges
+are the engine's conservative `exchange` links: for equal masses and `transfer = "full"`
+they swap whole velocities when a threshold is crossed (Dr on approach, Da on
+separation), the complete transfer the paper describes. Feet and media move on the floor
+plane z = 0, x forward, y left.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+from sim.verbs import quality as q
+from sim.verbs import tempo
+from sim.verbs.base import (
+    DT,
+    Param,
+    Verb,
+    choice,
+    exchange,
+    fixed,
+    mass,
+    model_table,
+    spring,
+)
+
+# ----------------------------------------------------------------------------- foot step
+
+
+def build_foot_step(v: dict[str, float]) -> dict[str, Any]:
+    """One foot and one imaginary medium of equal mass, a repulsive and attractive exchange.
+
+    The foot moves toward the medium; at Dr it stops and the medium carries its momentum
+    away; at Da the medium stops and the foot restarts with that same momentum. A step of
+    length Da - Dr, then a rest of the same duration: two beats.
+    """
+    m = v["mass"] * q.mass_factor(v)
+    f = q.impulse_factor(v)
+    step = v["step"] * f
+    dr = v["repulsive"]
+    beat = 60.0 / v["bpm"]
+    speed = step / beat
+    gap = dr + step * (1.0 - 1e-3)  # start just inside Da (the paper: "less than Da")
+    return {
+        "model": model_table("foot-step", "one foot locomotion (paper 5.1)"),
+        "mass": [
+            mass("foot", m, (0.0, 0.0, 0.0), (speed, 0.0, 0.0)),
+            mass("medium", m, (gap, 0.0, 0.0)),
+        ],
+        "link": [exchange("foot", "medium", dr, dr + step, axes="x", name="virtual medium")],
+        "landmarks": {"foot_r": "foot"},
+    }
+
+
+FOOT_STEP = Verb(
+    name="foot-step",
+    summary="foot + imaginary medium: momentum exchanges stop and restart the foot",
+    section="5.1",
+    beats=2.0,
+    cycle="one step (first beat) and one rest (second beat)",
+    view="floor",
+    params=(
+        Param("mass", "kg", "mass of the foot and of the medium (equal: full transfer)", 2.0),
+        Param("step", "m", "step length, Da - Dr", 0.3),
+        Param("repulsive", "m", "Dr: distance at which the foot hits the medium", 0.05),
+    ),
+    builder=build_foot_step,
+)
+
+# ----------------------------------------------------------------------------- walk
+
+GAITS = {0: "symmetric", 1: "asymmetric", 2: "composed", 3: "running"}
+
+
+def walk_layout(v: dict[str, float], gait: int) -> dict[str, float]:
+    """Thresholds and starting gaps per foot, and the speed that puts a step on a beat.
+
+    With both feet's Da - Dr = L, each foot steps L and the medium moves, between steps,
+    Da - d_l and d_l - Dr (d_l: the left foot's starting gap): with d_l = Dr + L/2 both
+    pauses are L/2 and one foot's step plus its pause is one beat at speed 1.5 L per beat.
+    """
+    f = q.impulse_factor(v)
+    step = v["step"] * f
+    dr = v["repulsive"]
+    beat = 60.0 / v["bpm"]
+    asym = v["asymmetry"] if gait == 1 else 0.0
+    if gait == 3:  # running: long strides, short double support (pause L/4 + 3L/4 ... no)
+        step *= 1.6
+        dr *= 0.5
+    da = dr + step
+    # asymmetric: the right foot starts, and the left foot's gap is off the midpoint, so
+    # the two double-support pauses differ (a limp): Da - d_l versus d_l - Dr
+    d_left = dr + step * (0.5 + 0.5 * asym)
+    speed = 1.5 * step / beat
+    return {
+        "step": step,
+        "dr": dr,
+        "da": da,
+        "d_right": da * (1.0 - 1e-3) + dr * 1e-3,
+        "d_left": d_left,
+        "speed": speed,
+    }
+
+
+def build_walk(v: dict[str, float]) -> dict[str, Any]:
+    """Two feet and one medium (paper figure 8): the medium alternates its momentum.
+
+    Both feet exchange with the medium (Dr on approach, Da on separation). The right foot
+    starts; when it is at Dr it stops and the medium moves on; the first foot to reach Da
+    behind the medium is the left one, which restarts; and so on, one foot at a time.
+    """
+    gait = choice(v, "gait")
+    m = v["mass"] * q.mass_factor(v)
+    lay = walk_layout(v, gait)
+    half = v["stance"] / 2.0
+    speed = lay["speed"]
+    masses = [
+        mass("foot_r", m, (-lay["d_right"], -half, 0.0), (speed, 0.0, 0.0)),
+        mass("foot_l", m, (-lay["d_left"], half, 0.0)),
+        mass("medium", m, (0.0, 0.0, 0.0)),
+    ]
+    if gait == 2:
+        # composed: a second motion quantity is already in the medium, so two speeds take
+        # turns in the feet (the paper's walk "composed of two steps of different velocities")
+        masses[2]["velocity"] = [speed * v["second_speed"], 0.0, 0.0]
+    return {
+        "model": model_table("walk", f"to walk (paper 5.2), {GAITS[gait]}"),
+        "mass": masses,
+        "link": [
+            exchange("foot_r", "medium", lay["dr"], lay["da"], axes="x", name="right step"),
+            exchange("foot_l", "medium", lay["dr"], lay["da"], axes="x", name="left step"),
+        ],
+        "landmarks": {"foot_l": "foot_l", "foot_r": "foot_r"},
+    }
+
+
+WALK = Verb(
+    name="walk",
+    summary="2 feet + medium: steps alternate, one foot moving at a time",
+    section="5.2",
+    beats=2.0,
+    cycle="a right step and a left step (one beat each, step plus double support)",
+    view="floor",
+    params=(
+        Param("gait", "code", "kind of walk", 0, GAITS),
+        Param("mass", "kg", "mass of each foot and of the medium", 2.0),
+        Param("step", "m", "step length of each foot, Da - Dr", 0.3),
+        Param("repulsive", "m", "Dr: distance at which a foot hits the medium", 0.05),
+        Param("stance", "m", "lateral distance between the feet", 0.2),
+        Param("asymmetry", "1", "asymmetric gait: how far off-centre the left gap is", 0.5),
+        Param("second_speed", "1", "composed gait: the second speed over the first", 0.5),
+    ),
+    builder=build_walk,
+)
+
+# ----------------------------------------------------------------------------- half turns
+
+
+def build_half_turns(v: dict[str, float]) -> dict[str, Any]:
+    """The walk plus a 1-D Y spring per foot (SDy, paper 5.3): half-sine, stop, half-sine.
+
+    Each foot is tied on Y to a fixed line by a spring of stiffness k; started with the
+    paper's velocity `Vx = (Dx/pi) sqrt(k/m)`, `Vy = (pi/2) Vx`, it covers Dx in exactly
+    half a Y period and is back on its line when it reaches Dr: the complete transfer hands
+    its whole velocity (X and Y) to the medium and the foot stops. The medium, on a Y
+    spring four times stiffer, draws the negative half of the wave in the quarter period
+    the double support lasts, and hands the motion to the other foot at Da.
+    """
+    m = v["mass"] * q.mass_factor(v)
+    dx = v["step"] * q.impulse_factor(v)
+    dr = v["repulsive"]
+    beat = 60.0 / v["bpm"]
+    # one beat per foot = its half Y period (step) + a quarter period (double support)
+    period = beat / 0.75
+    w = 2.0 * math.pi / period
+    k = tempo.stiffness(m, w, DT)
+    k_medium = tempo.stiffness(m, 2.0 * w, DT)
+    w_discrete = tempo.discrete_frequency(k, m, DT)
+    vx = dx / math.pi * w_discrete  # the paper's Vx = (Dx / pi) sqrt(k / m), discrete-exact
+    vy = math.pi / 2.0 * vx
+    half = v["stance"] / 2.0
+    d_right = dr + dx
+    d_left = dr + dx / 2.0
+    return {
+        "model": model_table("half-turns", "half turns step over step (paper 5.3)"),
+        "mass": [
+            mass("foot_r", m, (-d_right, -half, 0.0), (vx, vy, 0.0)),
+            mass("foot_l", m, (-d_left, half, 0.0)),
+            mass("medium", m, (0.0, 0.0, 0.0)),
+            fixed("line_r", (0.0, -half, 0.0)),
+            fixed("line_l", (0.0, half, 0.0)),
+            fixed("line_m", (0.0, 0.0, 0.0)),
+        ],
+        "link": [
+            exchange("foot_r", "medium", dr, dr + dx, axes="x", name="right step"),
+            exchange("foot_l", "medium", dr, dr + dx, axes="x", name="left step"),
+            spring("foot_r", "line_r", k, rest_length=0.0, axes="y", name="right SDy"),
+            spring("foot_l", "line_l", k, rest_length=0.0, axes="y", name="left SDy"),
+            spring("medium", "line_m", k_medium, rest_length=0.0, axes="y", name="medium SDy"),
+        ],
+        "landmarks": {"foot_l": "foot_l", "foot_r": "foot_r"},
+    }
+
+
+HALF_TURNS = Verb(
+    name="half-turns",
+    summary="walk + a Y spring per foot: each foot draws a half-sine, then stops",
+    section="5.3",
+    beats=2.0,
+    cycle="a right and a left half turn (one beat each: half-sine plus stop)",
+    view="floor",
+    params=(
+        Param("mass", "kg", "mass of each foot and of the medium", 2.0),
+        Param("step", "m", "Dx: X distance a foot covers in its half Y period", 0.3),
+        Param("repulsive", "m", "Dr: distance at which a foot hits the medium", 0.05),
+        Param("stance", "m", "lateral distance between the feet's Y lines", 0.2),
+    ),
+    builder=build_half_turns,
+)
+
+# ----------------------------------------------------------------------------- swinging
+
+
+def swing_axis(v: dict[str, float], half_swing_beats: float, amplitude: float):
+    """(stiffness N/m, starting speed m/s) of a foot swinging a half period per
+    `half_swing_beats` beats with the given amplitude (discrete-exact)."""
+    m = v["mass"] * q.mass_factor(v)
+    beat = 60.0 / v["bpm"]
+    w = math.pi / (half_swing_beats * beat)
+    k = tempo.stiffness(m, w, DT)
+    return k, amplitude * q.impulse_factor(v) * tempo.discrete_frequency(k, m, DT)
+
+
+def build_swinging_steps(v: dict[str, float]) -> dict[str, Any]:
+    """Two feet, each on an X spring (SDx) to its own fixed point, joined by an attractive
+    exchange (paper 5.4); optionally the same on Y (the waltz, paper 6.2).
+
+    The left foot's anchor is Da ahead of the right one's. The right foot swings forward
+    and back; passing its anchor it moves away from the left foot, their X distance reaches
+    Da and the whole momentum goes to the left foot, which swings back and forward and
+    hands it back the same way: right goes and triggers left, left comes back and triggers
+    right. One half swing per beat. With `y_half_beats` > 0 each foot also has a Y spring
+    and a Y exchange (threshold: the stance); the X and Y motion quantities then travel
+    between the feet each at its own rhythm.
+    """
+    m = v["mass"] * q.mass_factor(v)
+    da = v["attractive"]
+    half = v["stance"] / 2.0
+    k, speed = swing_axis(v, 1.0, v["amplitude"])
+    with_y = v["y_half_beats"] > 0
+    vel_r = [speed, 0.0, 0.0]
+    transfer = "normal" if with_y else "full"
+    links = [
+        spring("foot_r", "anchor_r", k, rest_length=0.0, axes="x", name="right SDx"),
+        spring("foot_l", "anchor_l", k, rest_length=0.0, axes="x", name="left SDx"),
+        exchange("foot_r", "foot_l", attractive=da, axes="x", transfer=transfer, name="X transfer"),
+    ]
+    if with_y:
+        ky, speed_y = swing_axis(v, v["y_half_beats"], v["y_amplitude"])
+        vel_r[1] = speed_y
+        links += [
+            spring("foot_r", "anchor_r", ky, rest_length=0.0, axes="y", name="right SDy"),
+            spring("foot_l", "anchor_l", ky, rest_length=0.0, axes="y", name="left SDy"),
+            exchange(
+                "foot_r",
+                "foot_l",
+                attractive=2.0 * half,
+                axes="y",
+                transfer="normal",
+                name="Y transfer",
+            ),
+        ]
+    return {
+        "model": model_table("swinging-steps", "swinging steps (paper 5.4)"),
+        "mass": [
+            mass("foot_r", m, (0.0, -half, 0.0), vel_r),
+            mass("foot_l", m, (da, half, 0.0)),
+            fixed("anchor_r", (0.0, -half, 0.0)),
+            fixed("anchor_l", (da, half, 0.0)),
+        ],
+        "link": links,
+        "landmarks": {"foot_l": "foot_l", "foot_r": "foot_r"},
+    }
+
+
+SWINGING_STEPS = Verb(
+    name="swinging-steps",
+    summary="2 feet on X springs, an attractive exchange hands the swing from foot to foot",
+    section="5.4",
+    beats=2.0,
+    cycle="the right foot's swing (beat 1) and the left foot's (beat 2)",
+    view="floor",
+    params=(
+        Param("mass", "kg", "mass of each foot", 2.0),
+        Param("amplitude", "m", "how far a foot swings forward or back from its anchor", 0.2),
+        Param("attractive", "m", "Da: X distance between the anchors (transfer threshold)", 0.3),
+        Param("stance", "m", "lateral distance between the feet (Y transfer threshold)", 0.3),
+        Param("y_half_beats", "beats", "Y half swing duration (0: no Y motion)", 0.0),
+        Param("y_amplitude", "m", "how far a foot swings sideways (when Y is on)", 0.1),
+    ),
+    builder=build_swinging_steps,
+)
