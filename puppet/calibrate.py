@@ -1,0 +1,425 @@
+"""The calibration procedure a person follows at the puppet, and the check against servos.
+
+What it does, in the order the prompts ask (docs/puppet-format.md has the same list):
+
+1. Find every servo the description names (ID and model) and turn torque off.
+   Homing offsets are set to 0 so positions read as the raw encoder.
+2. Zero pose: the person poses the puppet (legs straight down, feet forward, arms hanging)
+   and confirms; every joint's raw tick there is its zero.
+3. Per joint: range of motion. The person moves the joint gently to both ends while the
+   live angle and min/max are shown; Enter ends it. Readings are unwrapped (a jump of more
+   than half a turn between samples is the encoder wrapping 4095 -> 0), so a range that
+   crosses the wrap is measured as one continuous range.
+4. Per joint: direction. The person holds the joint turned in its positive direction (a
+   plain-words hint says which way that is); the sign of the move from zero is the
+   joint's direction ("+" or "-" typed instead states it, for a joint that cannot move).
+5. Limits = the description's limits, narrowed to the measured range less a small margin.
+   If the range (in raw ticks) does not sit inside 0..4095 - it crosses the wrap - a
+   homing offset moves its middle to 2048, so position mode and the servo-side position
+   limits work; otherwise the offset stays 0.
+6. The servos get their homing offsets and Min/Max Position Limits (EEPROM, torque off);
+   the file is written atomically and the previous file kept as a backup.
+
+Input and output are injected (`Console`), so tests drive it with scripted answers and
+scripted hand moves on the emulated bus; servo access is injected too (`ServoAccess`).
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+import threading
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Protocol, TextIO
+
+from hardware.control_table import load_table, model_numbers
+from hardware.errors import HardwareError
+from hardware.joints import POSITION_MODE_TICKS, TICKS_PER_RAD, TICKS_PER_TURN, JointServo
+from puppet.calibration import Calibration, save_calibration, servo_limits
+from puppet.description import Description, Joint
+from puppet.errors import PuppetError
+
+MARGIN_RAD = 0.02  # kept clear of each measured mechanical end stop
+MIN_SPAN_RAD = 0.1  # a "range" smaller than this means the joint was not moved
+MIN_DIRECTION_TICKS = 25  # ~2 degrees: a direction move must be at least this
+WRAP_MARGIN_TICKS = 16
+HALF_TURN = TICKS_PER_TURN // 2
+
+
+# --- servo access ------------------------------------------------------------------------
+class ServoAccess(Protocol):
+    """What calibration needs from a bus: ping for the model, read and write registers."""
+
+    def model_number(self, servo_id: int) -> int | None: ...
+
+    def read(self, servo_id: int, register: str) -> int: ...
+
+    def write(self, servo_id: int, register: str, value: int) -> None: ...
+
+
+class SdkServoAccess:
+    """`ServoAccess` over dynamixel-sdk on a real (or emulated) port, registers by name."""
+
+    def __init__(self, port: str, baud: int, models: dict[int, str]):
+        from dynamixel_sdk import PacketHandler
+
+        from hardware.driver.port import open_port
+
+        self.port_name = port
+        self.port = open_port(port, baud)
+        self.ph = PacketHandler(2.0)
+        self.models = models
+
+    def close(self) -> None:
+        self.port.closePort()
+
+    def __enter__(self) -> SdkServoAccess:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    def _check(self, servo_id: int, what: str, comm: int, error: int) -> None:
+        from dynamixel_sdk import COMM_SUCCESS
+
+        if comm != COMM_SUCCESS:
+            raise HardwareError(
+                f"servo {servo_id}: {what} failed ({self.ph.getTxRxResult(comm)}); "
+                f"check its cable and power on {self.port_name}"
+            )
+        if error & 0x7F:
+            raise HardwareError(
+                f"servo {servo_id}: {what} refused ({self.ph.getRxPacketError(error)})"
+            )
+
+    def model_number(self, servo_id: int) -> int | None:
+        from dynamixel_sdk import COMM_SUCCESS
+
+        for _ in range(3):
+            number, comm, _err = self.ph.ping(self.port, servo_id)
+            if comm == COMM_SUCCESS:
+                return int(number)
+        return None
+
+    def read(self, servo_id: int, register: str) -> int:
+        reg = load_table(self.models[servo_id])[register]
+        for attempt in range(3):
+            data, comm, err = self.ph.readTxRx(self.port, servo_id, reg.address, reg.size)
+            if comm == 0 and len(data) == reg.size:
+                break
+            if attempt == 2:
+                self._check(servo_id, f"reading {register}", comm, err)
+        return reg.decode(bytes(data))
+
+    def write(self, servo_id: int, register: str, value: int) -> None:
+        reg = load_table(self.models[servo_id])[register]
+        for attempt in range(3):
+            comm, err = self.ph.writeTxRx(
+                self.port, servo_id, reg.address, reg.size, list(reg.encode(int(value)))
+            )
+            if comm == 0 and not err & 0x7F:
+                return
+            if attempt == 2:
+                self._check(servo_id, f"writing {register}={value}", comm, err)
+
+
+# --- the person at the puppet ----------------------------------------------------------------
+class Console(Protocol):
+    def say(self, text: str) -> None: ...
+
+    def ask(self, question: str) -> str: ...
+
+    def wait_enter(self, prompt: str, poll: Callable[[], str]) -> None:
+        """Show ``prompt``; call ``poll`` (which samples and returns a live status line)
+        repeatedly until the person presses Enter; poll at least once after Enter."""
+        ...
+
+
+class StreamConsole:
+    """A console on text streams (a terminal, or piped answers). Live lines use "\\r" on a
+    terminal and are printed only at the end otherwise, so logs stay readable."""
+
+    def __init__(self, stdin: TextIO | None = None, stdout: TextIO | None = None, poll_s=0.05):
+        self.stdin = stdin or sys.stdin
+        self.stdout = stdout or sys.stdout
+        self.poll_s = poll_s
+        self.tty = hasattr(self.stdout, "isatty") and self.stdout.isatty()
+
+    def say(self, text: str) -> None:
+        print(text, file=self.stdout, flush=True)
+
+    def _readline(self) -> str:
+        line = self.stdin.readline()
+        if line == "":
+            raise PuppetError(
+                "calibration input ended before the procedure finished; nothing written"
+            )
+        return line.strip()
+
+    def ask(self, question: str) -> str:
+        print(question, end=" ", file=self.stdout, flush=True)
+        answer = self._readline()
+        if not self.tty:
+            print(answer, file=self.stdout)
+        return answer
+
+    def wait_enter(self, prompt: str, poll: Callable[[], str]) -> None:
+        print(prompt, file=self.stdout, flush=True)
+        result: list[BaseException | str] = []
+
+        def read() -> None:
+            try:
+                result.append(self._readline())
+            except BaseException as exc:  # handed to the main thread
+                result.append(exc)
+
+        reader = threading.Thread(target=read, daemon=True)
+        reader.start()
+        line = poll()
+        while reader.is_alive():
+            if self.tty:
+                print("\r  " + line + "   ", end="", file=self.stdout, flush=True)
+            reader.join(self.poll_s)
+            line = poll()
+        line = poll()
+        print(("\r  " if self.tty else "  ") + line, file=self.stdout, flush=True)
+        if isinstance(result[0], BaseException):
+            raise result[0]
+
+
+# --- the procedure ----------------------------------------------------------------------------
+_HINTS = {
+    ("leg", 0): "turn the leg so its toes point to the {side}",
+    ("leg", 1): "swing the leg sideways to the {side}",
+    ("leg", 2): "swing the leg backwards",
+    ("leg", 3): "bend the knee (foot goes back)",
+    ("leg", 4): "point the toes down",
+    ("arm", 0): "swing the arm backwards",
+    ("arm", 1): "swing the arm sideways to the {side}",
+    ("arm", 2): "bend the elbow (hand comes forward)",
+}
+
+
+def positive_hint(description: Description, joint: Joint) -> str:
+    """Plain words for the positive direction of a joint (for the direction check)."""
+    for limb in description.limbs:
+        if joint.name in limb.joints:
+            k = limb.joints.index(joint.name)
+            side = "left" if joint.axis_sign > 0 else "right"  # +x, +y turns are to the left
+            hint = _HINTS.get((limb.kind, k), "turn it the positive way")
+            return hint.format(side=side)
+    return "turn it the positive way"
+
+
+@dataclass
+class _Tracker:
+    """Unwraps one servo's raw position: continuous ticks from the zero pose."""
+
+    last: int
+    offset: int = 0  # whole turns added so far, in ticks
+
+    def update(self, reading: int) -> int:
+        delta = reading - self.last
+        if delta > HALF_TURN:
+            self.offset -= TICKS_PER_TURN
+        elif delta < -HALF_TURN:
+            self.offset += TICKS_PER_TURN
+        self.last = reading
+        return reading + self.offset
+
+
+def _check_servos(description: Description, access: ServoAccess) -> None:
+    names = model_numbers()
+    problems = []
+    for j in description.joints:
+        number = access.model_number(j.servo_id)
+        if number is None:
+            problems.append(f"servo {j.servo_id} ({j.name}) does not answer")
+        elif names.get(number, f"model {number}").upper() != j.model.upper():
+            problems.append(
+                f"servo {j.servo_id} ({j.name}) is a {names.get(number, number)}, "
+                f"expected {j.model}"
+            )
+    if problems:
+        raise HardwareError(
+            "; ".join(problems) + f" ({description.source}); check wiring, IDs and power"
+        )
+
+
+def homing_for_range(low_raw: int, high_raw: int) -> int:
+    """The homing offset for a measured raw range: 0 when it sits inside 0..4095 (with a
+    margin), else one that centres it on 2048. Raw values are unwrapped ticks."""
+    lo, hi = POSITION_MODE_TICKS
+    if lo + WRAP_MARGIN_TICKS <= low_raw and high_raw <= hi - WRAP_MARGIN_TICKS:
+        return 0
+    return round(HALF_TURN - (low_raw + high_raw) / 2)
+
+
+def build_joint(
+    joint: Joint, zero_raw: int, low_raw: int, high_raw: int, direction: int, use_description: bool
+) -> JointServo:
+    """A calibrated joint from what was measured (raw ticks unwrapped, homing offset 0)."""
+    if use_description:
+        lo_rad, hi_rad = joint.min_rad, joint.max_rad
+        a = zero_raw + direction * lo_rad * TICKS_PER_RAD
+        b = zero_raw + direction * hi_rad * TICKS_PER_RAD
+        low_raw, high_raw = math.floor(min(a, b)), math.ceil(max(a, b))
+    else:
+        ends = sorted(direction * (r - zero_raw) / TICKS_PER_RAD for r in (low_raw, high_raw))
+        lo_rad = max(joint.min_rad, ends[0] + MARGIN_RAD)
+        hi_rad = min(joint.max_rad, ends[1] - MARGIN_RAD)
+        if not lo_rad < hi_rad:
+            raise PuppetError(
+                f"joint {joint.name!r}: measured range {ends[0]:+.3f}..{ends[1]:+.3f} rad does "
+                f"not overlap its limits [{joint.min_rad}, {joint.max_rad}] in the description"
+                "; check the zero pose and recalibrate"
+            )
+    homing = homing_for_range(low_raw, high_raw)
+    return JointServo(
+        name=joint.name,
+        servo_id=joint.servo_id,
+        model=joint.model,
+        zero_ticks=int(zero_raw + homing),
+        direction=direction,
+        min_rad=round(lo_rad, 6),
+        max_rad=round(hi_rad, 6),
+        homing_offset=homing,
+    )
+
+
+def calibrate(
+    description: Description,
+    access: ServoAccess,
+    console: Console,
+    out_path: str | Path,
+) -> Calibration:
+    """Run the whole procedure; returns the calibration written to ``out_path``."""
+    say = console.say
+    say(f"Calibrating puppet {description.name!r} ({len(description.joints)} joints).")
+    _check_servos(description, access)
+    say("All servos answer. Turning torque off: the puppet goes limp, support it.")
+    for j in description.joints:
+        access.write(j.servo_id, "torque_enable", 0)
+    for j in description.joints:
+        access.write(j.servo_id, "homing_offset", 0)
+    say("")
+    say("Step 1 of 3: the zero pose.")
+    say("  Legs straight down, feet pointing forward, arms hanging straight at the sides.")
+    console.ask("Put the puppet in its zero pose, hold it still, then press Enter:")
+    zero = {j.name: access.read(j.servo_id, "present_position") for j in description.joints}
+    trackers = {j.name: _Tracker(zero[j.name]) for j in description.joints}
+    say("Zero pose recorded.")
+
+    calibrated: list[JointServo] = []
+    for n, j in enumerate(description.joints, 1):
+        tracker = trackers[j.name]
+        z = zero[j.name]
+        seen = [tracker.update(access.read(j.servo_id, "present_position"))] * 2
+        say("")
+        say(f"Step 2 of 3, joint {n}/{len(description.joints)}: {j.name} (servo {j.servo_id}).")
+        use_description = False
+        while True:
+
+            def poll(j=j, tracker=tracker, seen=seen, z=z) -> str:
+                now = tracker.update(access.read(j.servo_id, "present_position"))
+                seen[0], seen[1] = min(seen[0], now), max(seen[1], now)
+                return (
+                    f"{j.name}: {(now - z) / TICKS_PER_RAD:+.3f} rad from zero, "
+                    f"range {(seen[0] - z) / TICKS_PER_RAD:+.3f} .. "
+                    f"{(seen[1] - z) / TICKS_PER_RAD:+.3f} rad"
+                )
+
+            console.wait_enter(
+                f"Move {j.name} gently to both ends of its travel and back; press Enter when done.",
+                poll,
+            )
+            span = (seen[1] - seen[0]) / TICKS_PER_RAD
+            if span >= MIN_SPAN_RAD:
+                break
+            answer = console.ask(
+                f"{j.name} barely moved ({span:.3f} rad). [r]etry, or use the description's "
+                f"limits [{j.min_rad}, {j.max_rad}] rad as they are [d]?"
+            ).lower()
+            if answer.startswith("d"):
+                use_description = True
+                break
+        # Direction: a known move from the zero pose ("+" or "-" states it instead, for a
+        # joint that cannot be moved now, e.g. on the emulated bus).
+        while True:
+            answer = console.ask(
+                f"Direction of {j.name}: {positive_hint(description, j)}, a little, hold it "
+                "there, then press Enter (or type + or - if you know it):"
+            ).strip()
+            if answer in ("+", "-"):
+                direction = 1 if answer == "+" else -1
+                break
+            moved = tracker.update(access.read(j.servo_id, "present_position")) - z
+            if abs(moved) >= MIN_DIRECTION_TICKS:
+                direction = 1 if moved > 0 else -1
+                break
+            say(f"  {j.name} moved only {moved} ticks from zero; move it further and try again.")
+        cj = build_joint(j, z, seen[0], seen[1], direction, use_description)
+        calibrated.append(cj)
+        say(
+            f"  {j.name}: direction {direction:+d}, limits {cj.min_rad:+.3f} .. {cj.max_rad:+.3f}"
+            f" rad, zero at {cj.zero_ticks} ticks"
+            + (
+                f", homing offset {cj.homing_offset} (range crosses the wrap)"
+                if cj.homing_offset
+                else ""
+            )
+        )
+
+    say("")
+    say("Step 3 of 3: writing homing offsets and servo-side position limits.")
+    for cj in calibrated:
+        lo, hi = servo_limits(cj)
+        access.write(cj.servo_id, "homing_offset", cj.homing_offset)
+        access.write(cj.servo_id, "min_position_limit", lo)
+        access.write(cj.servo_id, "max_position_limit", hi)
+    out_path = Path(out_path)
+    backup = save_calibration(out_path, description.name, calibrated)
+    say(f"Wrote {out_path}" + (f" (previous file kept as {backup.name})" if backup else "") + ".")
+    return Calibration(description.name, tuple(calibrated), out_path)
+
+
+# --- the check ---------------------------------------------------------------------------------
+def check(calibration: Calibration, access: ServoAccess) -> list[str]:
+    """What differs between a calibration and the servos present; empty when they agree."""
+    names = model_numbers()
+    problems = []
+    for j in calibration.joints:
+        label = f"servo {j.servo_id} ({j.name})"
+        number = access.model_number(j.servo_id)
+        if number is None:
+            problems.append(f"{label}: does not answer")
+            continue
+        model = names.get(number, f"model number {number}")
+        if model.upper() != j.model.upper():
+            problems.append(f"{label}: is a {model}, the calibration says {j.model}")
+            continue
+        homing = access.read(j.servo_id, "homing_offset")
+        if homing != j.homing_offset:
+            problems.append(
+                f"{label}: homing offset is {homing}, the calibration says {j.homing_offset}"
+            )
+        lo, hi = servo_limits(j)
+        got = (
+            access.read(j.servo_id, "min_position_limit"),
+            access.read(j.servo_id, "max_position_limit"),
+        )
+        if got != (lo, hi):
+            problems.append(
+                f"{label}: servo position limits are {got[0]}..{got[1]} ticks, the calibration "
+                f"says {lo}..{hi}"
+            )
+        present = access.read(j.servo_id, "present_position")
+        angle = j.to_rad(present + (j.homing_offset - homing))
+        if not j.min_rad - 1.0 / TICKS_PER_RAD <= angle <= j.max_rad + 1.0 / TICKS_PER_RAD:
+            problems.append(
+                f"{label}: present angle {angle:+.3f} rad is outside its limits "
+                f"[{j.min_rad:+.3f}, {j.max_rad:+.3f}] (moved, slipped horn, or stale calibration)"
+            )
+    return problems

@@ -1,0 +1,85 @@
+"""`puppet calibrate`: the interactive calibration, or `--check` of a file against servos.
+
+Without ``--port`` it runs against an emulated bus started for the puppet's servos: a dry
+run to learn the procedure (the emulated horns sit still, so answer "d" to use the
+description's limits), and what the tests drive. The dry run writes
+``./<puppet>.dry-run.toml`` unless ``--out`` says otherwise, never the shipped calibration.
+"""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+from pathlib import Path
+
+from puppet.calibrate import SdkServoAccess, StreamConsole, calibrate, check
+from puppet.calibration import default_calibration_path, emulator_servos, load_calibration
+from puppet.description import load_description
+
+NAME = "calibrate"
+HELP = "calibrate the puppet's servos interactively (zero pose, ranges, directions), or --check"
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--port", metavar="DEV", help="serial device (default: an emulated bus)")
+    parser.add_argument("--baud", metavar="BPS", type=int, default=1_000_000, help="(1000000)")
+    parser.add_argument(
+        "--puppet", metavar="NAME|FILE", default="dancer", help="puppet description (dancer)"
+    )
+    parser.add_argument(
+        "--out",
+        metavar="FILE",
+        help="calibration file to write (default: calibration/<puppet>.toml with --port, "
+        "./<puppet>.dry-run.toml on the emulated bus)",
+    )
+    parser.add_argument(
+        "--check",
+        nargs="?",
+        const="",
+        metavar="FILE",
+        help="compare a calibration file (default: the puppet's) with the servos present; "
+        "exit status 1 when they differ",
+    )
+
+
+def run(args: argparse.Namespace) -> int:
+    description = load_description(args.puppet)
+    models = {j.servo_id: j.model for j in description.joints}
+    with contextlib.ExitStack() as stack:
+        port = args.port
+        if args.check is not None:
+            path = Path(args.check) if args.check else default_calibration_path(description)
+            cal = load_calibration(path, description)
+            if port is None:
+                port = _emulated(stack, None, args.baud)
+            access = stack.enter_context(SdkServoAccess(port, args.baud, models))
+            problems = check(cal, access)
+            for line in problems:
+                print(f"differs: {line}")
+            where = f"{path} vs the servos on {port if args.port else 'the emulated bus'}"
+            print(
+                f"{'MISMATCH' if problems else 'OK'}: {where}"
+                + (f" ({len(problems)} differences)" if problems else "")
+            )
+            return 1 if problems else 0
+        if port is None:
+            port = _emulated(stack, description, args.baud)
+            out = Path(args.out) if args.out else Path(f"{description.name}.dry-run.toml")
+        else:
+            out = Path(args.out) if args.out else default_calibration_path(description)
+        access = stack.enter_context(SdkServoAccess(port, args.baud, models))
+        calibrate(description, access, StreamConsole(), out)
+    return 0
+
+
+def _emulated(stack: contextlib.ExitStack, description, baud: int) -> str:
+    """Start an emulated bus: factory-fresh servos for a calibration dry run, or the
+    shipped emulated puppet (calibration as shipped) for --check."""
+    from hardware.emulator import EmulatedBus, ServoSpec
+
+    if description is None:
+        servos = emulator_servos()
+    else:
+        servos = [ServoSpec(id=j.servo_id, model=j.model) for j in description.joints]
+    bus = stack.enter_context(EmulatedBus(servos, baud=baud))
+    return bus.port
