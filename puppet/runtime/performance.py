@@ -301,6 +301,15 @@ class Performance:
         except EmergencyStop:
             stats.exit_reason = "interrupted"
             stats.fault = stats.fault or "second Ctrl+C: torque turned off at once"
+        except HardwareError as exc:
+            # The stop sequence could not reach a servo. Expected for a servo that already
+            # faulted (unplugged, shut down): say so and keep the outcome. Anything else is
+            # a stop that failed on a healthy servo, which the user must hear about.
+            labels = [self.table.label(i) for i in np.flatnonzero(self._faulted)]
+            problems = str(exc).removeprefix("stop: ").split("; ")
+            if not labels or not all(any(lb in p for lb in labels) for p in problems):
+                raise
+            stats.fault = f"{stats.fault}; {exc}" if stats.fault else str(exc)
         finally:
             clamps = self.source.ik_clamps
             if clamps is not None:

@@ -1,15 +1,25 @@
-"""Fixtures for the runtime tests: temporary take paths and a scratch folder per test."""
+"""Fixtures for the runtime tests: the default puppet's calibration, an emulated bus in the
+test process (so it outlives a `puppet dance --port` subprocess), helpers for takes."""
 
 from __future__ import annotations
 
 import os
 import sys
+from collections.abc import Iterator
 from pathlib import Path
 
+import numpy as np
 import pytest
 
+from hardware.emulator import EmulatedBus
+from hardware.joints import JointTable
+from puppet.runtime.rig import load_puppet_and_calibration
+
 REPO = Path(__file__).resolve().parents[2]
+DATA = Path(__file__).resolve().parent / "data"
 PUPPET_EXE = [sys.executable, "-m", "puppet"]
+# The dance used through the CLI; short runs keep the suite fast.
+DANCE = os.environ.get("PUPPET_TEST_DANCE", "salsa")
 
 
 @pytest.fixture
@@ -18,5 +28,67 @@ def cli_env() -> dict[str, str]:
     env = dict(os.environ)
     env["PYTHONPATH"] = str(REPO) + os.pathsep + env.get("PYTHONPATH", "")
     env["MPLBACKEND"] = "Agg"
-    env.pop("COLUMNS", None)
     return env
+
+
+@pytest.fixture(scope="session")
+def calibrated():
+    """(description, joints, calibration path, checksum) of the default puppet."""
+    return load_puppet_and_calibration("dancer", None)
+
+
+@pytest.fixture(scope="session")
+def table(calibrated) -> JointTable:
+    return JointTable(calibrated[1])
+
+
+@pytest.fixture
+def emulator(calibrated) -> Iterator[EmulatedBus]:
+    """The default puppet's servos on a pty, with wire timing, as calibration left them."""
+    from puppet.calibration import emulator_servos
+
+    with EmulatedBus(emulator_servos(calibrated[2]), baud=1_000_000, wire_time=True) as emu:
+        yield emu
+
+
+class Helpers:
+    """Constants and helpers the runtime tests share (a fixture: test modules here cannot
+    import each other under --import-mode=importlib)."""
+
+    DANCE = DANCE
+    DATA = DATA
+    PUPPET_EXE = PUPPET_EXE
+
+    @staticmethod
+    def goal_history(emu: EmulatedBus, table: JointTable) -> np.ndarray:
+        return goal_history(emu, table)
+
+    @staticmethod
+    def present_ticks(emu: EmulatedBus, table: JointTable) -> np.ndarray:
+        return present_ticks(emu, table)
+
+    @staticmethod
+    def rest_ticks(calibrated, table: JointTable) -> np.ndarray:
+        description = calibrated[0]
+        rest = dict(zip(description.joint_names, description.rest, strict=True))
+        return table.to_ticks(np.array([rest[n] for n in table.names]))
+
+
+@pytest.fixture
+def rt() -> type[Helpers]:
+    return Helpers
+
+
+def goal_history(emu: EmulatedBus, table: JointTable) -> np.ndarray:
+    """(W, J) every Goal Position written over the wire, per servo, in write order.
+
+    Every cycle writes every servo once (one SYNC_WRITE), plus the torque-on goal set by
+    the driver; servos share the count, so the arrays line up.
+    """
+    cols = [np.array([v for _, v in emu.history(int(i), "goal_position")]) for i in table.ids]
+    n = min(len(c) for c in cols)
+    return np.stack([c[-n:] for c in cols], axis=1)
+
+
+def present_ticks(emu: EmulatedBus, table: JointTable) -> np.ndarray:
+    return np.array([emu.read(int(i), "present_position") for i in table.ids])

@@ -1,0 +1,95 @@
+"""`puppet dance` end to end on the emulated bus: takes, stats, ramps, stop pose, torque."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+
+from hardware.joints import RAD_PER_TICK
+from puppet.cli import main
+from puppet.runtime.take import read_take
+
+
+def _dance(rt, emu, tmp_path: Path, *extra: str, duration: str = "3") -> tuple[int, Path, Path]:
+    take, stats = tmp_path / "t.csv", tmp_path / "s.json"
+    argv = ["dance", rt.DANCE, "--port", emu.port, "--duration", duration]
+    argv += ["--record", str(take), "--stats", str(stats), *extra]
+    return main(argv), take, stats
+
+
+def test_dance_records_every_frame_and_the_servos_followed(
+    rt, emulator, table, calibrated, tmp_path
+) -> None:
+    code, take_path, stats_path = _dance(rt, emulator, tmp_path)
+    assert code == 0
+    take = read_take(take_path)
+    stats = json.loads(stats_path.read_text())
+    # The take holds every streamed frame, the stats agree with it.
+    assert take.complete and take.end["exit_reason"] == "completed"
+    assert stats["exit_reason"] == "completed"
+    assert stats["frames"] == take.frames == 300 - stats["overruns"]
+    assert abs(stats["duration_s"] - (take.t[-1] - take.t[0] + 0.01)) < 1e-6
+    assert stats["rate_hz_target"] == 100.0
+    assert stats["rate_hz_achieved"] > 90.0
+    assert stats["read_failures"] == int(np.isnan(take.present).any(axis=1).sum())
+    for key in ("jitter_us_p50", "jitter_us_p99", "overruns", "clamps", "hardware_errors"):
+        assert key in stats
+    assert set(stats["clamps"]) == set(take.joints)
+    assert take.meta["source"]["model"] == rt.DANCE and take.meta["puppet"] == "dancer"
+    # The dance moved: goals vary over the take.
+    assert np.ptp(take.goal, axis=0).max() > 0.05
+    # The emulator's goal registers followed the take, tick for tick and in order:
+    # torque-on goal, ramp in, the take's rows, ramp out.
+    history = rt.goal_history(emulator, table)
+    k0 = 1 + stats["ramp_in_frames"]
+    sent = history[k0 : k0 + take.frames]
+    assert np.array_equal(sent, table.to_ticks(take.goal))
+    assert len(history) == k0 + take.frames + stats["ramp_out_frames"]
+    # Stopped at the rest pose with torque off.
+    description = calibrated[0]
+    rest = dict(zip(description.joint_names, description.rest, strict=True))
+    rest_ticks = table.to_ticks(np.array([rest[n] for n in table.names]))
+    assert np.array_equal(history[-1], rest_ticks)
+    assert all(emulator.read(int(i), "torque_enable") == 0 for i in table.ids)
+    assert np.abs(rt.present_ticks(emulator, table) - rest_ticks).max() <= 3
+
+
+def test_start_ramp_respects_the_speed_cap_and_hold_keeps_torque(rt, emulator, table, tmp_path):
+    # Put the puppet somewhere else by hand first (torque is off before a dance).
+    offsets = np.where(np.arange(len(table)) % 2 == 0, 0.35, -0.3)
+    start = np.clip(offsets, table.min_rad + 0.05, table.max_rad - 0.05)
+    for sid, ticks in zip(table.ids, table.to_ticks(start), strict=True):
+        emulator.move_by_hand(int(sid), int(ticks), present=True)
+    cap = 0.8
+    code, _, stats_path = _dance(
+        rt, emulator, tmp_path, "--ramp-speed", str(cap), "--hold", duration="1"
+    )
+    assert code == 0
+    stats = json.loads(stats_path.read_text())
+    history = rt.goal_history(emulator, table)
+    assert np.abs(history[0] - table.to_ticks(start)).max() <= 2  # torque on where it was
+    ramp = history[: 1 + stats["ramp_in_frames"]]
+    steps_rad = np.abs(np.diff(ramp, axis=0)) * RAD_PER_TICK
+    assert stats["ramp_in_frames"] >= 0.35 * 1.875 / cap * 100 - 1  # it took its time
+    assert steps_rad.max() <= cap / 100.0 + RAD_PER_TICK  # never above the cap (+1 tick)
+    # --hold: torque stays on at the rest pose, the watchdog is disarmed so it keeps holding.
+    assert all(emulator.read(int(i), "torque_enable") == 1 for i in table.ids)
+    assert all(emulator.read(int(i), "bus_watchdog") == 0 for i in table.ids)
+
+
+def test_dry_run_without_port_and_animation(rt, tmp_path: Path, capsys) -> None:
+    gif = tmp_path / "a.gif"
+    stats = tmp_path / "s.json"
+    code = main(
+        ["dance", rt.DANCE, "--duration", "1", "--stats", str(stats), "--animate", str(gif)]
+    )
+    assert code == 0
+    d = json.loads(stats.read_text())
+    assert d["frames"] == 100 - d["overruns"] and d["exit_reason"] == "completed"
+    from PIL import Image
+
+    with Image.open(gif) as im:
+        assert im.n_frames >= 15
+    assert "completed" in capsys.readouterr().out

@@ -1,0 +1,121 @@
+"""Injected faults on the emulated bus give the documented behaviour, counted in the stats,
+with nothing lost from the take (the Python API, so each fault is placed precisely)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from hardware.driver import ServoBus
+from puppet.ik import IKMapper
+from puppet.runtime.performance import Performance, PerformanceConfig
+from puppet.runtime.sources import LiveSimulationSource
+from puppet.runtime.take import TakeWriter, read_take
+from sim.engine import Simulation
+from sim.model import load_model
+
+
+def _perform(rt, emu, calibrated, tmp_path, before=None, **config):
+    description, joints, _, _ = calibrated
+    names = [j.name for j in joints]
+    rest = dict(zip(description.joint_names, description.rest, strict=True))
+    with ServoBus(emu.port, 1_000_000, joints, rate_hz=100.0) as bus:
+        bus.verify()
+        bus.configure()
+        source = LiveSimulationSource(
+            Simulation(load_model(rt.DANCE)), IKMapper(description), names, 100.0
+        )
+        take = TakeWriter(tmp_path / "t.csv", names, {"rate_hz": 100.0}).open()
+        if before is not None:
+            before()
+        perf = Performance(
+            bus,
+            joints,
+            source,
+            np.array([rest[n] for n in names]),
+            PerformanceConfig(rate_hz=100.0, **config),
+            take=take,
+        )
+        stats = perf.run()
+    return stats.to_dict(), read_take(tmp_path / "t.csv")
+
+
+def test_packet_loss_and_crc_errors_are_retried_and_counted(rt, emulator, calibrated, tmp_path):
+    d, take = _perform(
+        rt,
+        emulator,
+        calibrated,
+        tmp_path,
+        before=lambda: emulator.set_faults(drop=0.02, corrupt=0.01),
+        duration_s=3.0,
+    )
+    assert d["exit_reason"] == "completed"
+    assert take.frames == d["frames"] == 300 - d["overruns"]  # nothing lost from the take
+    assert d["retries"] > 0
+    unread_rows = int(np.isnan(take.present).any(axis=1).sum())
+    assert d["read_failures"] == unread_rows
+    assert sum(d["missed_reads"].values()) == int(np.isnan(take.present).sum())
+    assert np.isfinite(take.goal).all()
+
+
+def test_overload_stops_the_puppet_and_names_the_joint(rt, emulator, calibrated, table, tmp_path):
+    knee = table.index["knee_l"]
+    sid = int(table.ids[knee])
+    d, take = _perform(
+        rt,
+        emulator,
+        calibrated,
+        tmp_path,
+        before=lambda: emulator.inject(sid, "overload", 1.5),
+        duration_s=6.0,
+    )
+    assert d["exit_reason"] == "fault"
+    assert "knee_l" in d["fault"] and "overload" in d["fault"]
+    assert d["hardware_errors"][0]["joint"] == "knee_l"
+    assert d["faulted_joints"] == ["knee_l"]
+    assert take.complete and take.end["exit_reason"] == "fault"
+    assert take.frames == d["frames"] and 50 < take.frames < 400
+    # Stopped safely: the others ramped to rest and every torque is off.
+    assert d["ramp_out_frames"] >= 1
+    assert all(emulator.read(int(i), "torque_enable") == 0 for i in table.ids)
+
+
+def test_unplugged_servo_stops_the_puppet_or_keeps_going(rt, emulator, calibrated, table, tmp_path):
+    elbow = table.index["elbow_r"]
+    sid = int(table.ids[elbow])
+    d, take = _perform(
+        rt,
+        emulator,
+        calibrated,
+        tmp_path,
+        before=lambda: emulator.inject(sid, "unplug", 1.0),
+        duration_s=6.0,
+    )
+    assert d["exit_reason"] == "fault"
+    assert "elbow_r" in d["fault"] and "stopped answering" in d["fault"]
+    assert take.frames == d["frames"] < 600
+    assert np.isnan(take.present[-5:, elbow]).all()
+    assert d["missed_reads"]["elbow_r"] >= 10
+
+
+def test_keep_going_dances_on_without_the_unplugged_servo(
+    rt, emulator, calibrated, table, tmp_path
+):
+    elbow = table.index["elbow_r"]
+    sid = int(table.ids[elbow])
+    d, take = _perform(
+        rt,
+        emulator,
+        calibrated,
+        tmp_path,
+        before=lambda: emulator.inject(sid, "unplug", 0.8),
+        duration_s=2.5,
+        keep_going=True,
+    )
+    assert d["exit_reason"] == "completed"
+    assert d["faulted_joints"] == ["elbow_r"] and "elbow_r" in d["fault"]
+    assert take.frames == d["frames"] == 250 - d["overruns"]
+    # The faulted joint is held at its last goal; the others kept moving.
+    after = take.goal[-50:]
+    assert np.ptp(after[:, elbow]) == 0.0
+    others = np.delete(after, elbow, axis=1)
+    assert np.ptp(others, axis=0).max() > 0.01

@@ -1,0 +1,120 @@
+"""Teach by hand and replay: scripted hand moves are recorded, and replay to the same goals;
+a dance take replays within one tick; a particle trajectory replays through the IK."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+
+from puppet.cli import main
+from puppet.runtime.take import read_take
+
+
+def test_teach_records_scripted_hand_moves_and_replays_them(rt, emulator, table, tmp_path) -> None:
+    knee, elbow = table.index["knee_l"], table.index["elbow_r"]
+    lo_k, hi_k = table.min_rad[knee], table.max_rad[knee]
+    target_knee = float(np.clip(0.6, lo_k + 0.05, hi_k - 0.05))
+    target_elbow = float(np.clip(-0.5, table.min_rad[elbow] + 0.05, table.max_rad[elbow] - 0.05))
+    script = tmp_path / "hands.toml"
+    script.write_text(
+        "[[move]]\n"
+        'joint = "knee_l"\n'
+        f"at = [[0.3, 0.0], [1.0, {target_knee}]]\n"
+        "[[move]]\n"
+        'joint = "elbow_r"\n'
+        f"at = [[0.2, {target_elbow}]]\n"
+    )
+    take_path = tmp_path / "taught.csv"
+    # Dry run: the emulated bus is started by the command and the script moves its joints.
+    code = main(["record", str(take_path), "--teach", "--duration", "1.5", "--script", str(script)])
+    assert code == 0
+    take = read_take(take_path)
+    assert take.complete and take.frames == 150
+    assert take.meta["source"]["kind"] == "teach"
+    assert abs(take.goal[-1, knee] - target_knee) < 0.01
+    assert abs(take.goal[-1, elbow] - target_elbow) < 0.01
+    assert np.ptp(take.goal[:, knee]) > 0.3  # the move is in the take, not just its end
+    # Replay on an emulator we can inspect: the servos get the taught goals.
+    out = tmp_path / "replayed.csv"
+    code = main(["replay", str(take_path), "--port", emulator.port, "--record", str(out)])
+    assert code == 0
+    again = read_take(out)
+    assert again.frames == take.frames
+    assert np.abs(table.to_ticks(again.goal) - table.to_ticks(take.goal)).max() <= 1
+    history = rt.goal_history(emulator, table)
+    assert np.abs(history - table.to_ticks(take.goal[-1])).min(axis=0).max() <= 1
+
+
+def test_replaying_a_dance_reproduces_its_goals_within_one_tick(rt, emulator, table, tmp_path):
+    first = tmp_path / "dance.csv"
+    assert (
+        main(
+            ["dance", rt.DANCE, "--port", emulator.port, "--duration", "2", "--record", str(first)]
+        )
+        == 0
+    )
+    second = tmp_path / "again.csv"
+    stats = tmp_path / "s.json"
+    code = main(
+        [
+            "replay",
+            str(first),
+            "--port",
+            emulator.port,
+            "--record",
+            str(second),
+            "--stats",
+            str(stats),
+        ]
+    )
+    assert code == 0
+    a, b = read_take(first), read_take(second)
+    # Resampled at the loop rate: row k of the replay is time k / rate of the take.
+    expected = np.stack(
+        [np.interp(b.t, a.t - a.t[0], a.goal[:, j]) for j in range(len(a.joints))], axis=1
+    )
+    assert np.abs(table.to_ticks(b.goal) - table.to_ticks(expected)).max() <= 1
+    assert b.meta["source"]["kind"] == "take"
+
+
+def test_replay_speed_and_loop(rt, emulator, table, tmp_path) -> None:
+    first = tmp_path / "dance.csv"
+    assert (
+        main(
+            ["dance", rt.DANCE, "--port", emulator.port, "--duration", "1", "--record", str(first)]
+        )
+        == 0
+    )
+    out = tmp_path / "fast.csv"
+    code = main(
+        [
+            "replay",
+            str(first),
+            "--port",
+            emulator.port,
+            "--speed",
+            "2",
+            "--loop",
+            "2",
+            "--record",
+            str(out),
+        ]
+    )
+    assert code == 0
+    a, b = read_take(first), read_take(out)
+    once = int(np.floor((a.t[-1] - a.t[0]) / 2 * 100 + 1e-9)) + 1
+    assert b.frames >= 2 * once  # two passes (plus a join ramp if the ends differ)
+    assert np.abs(table.to_ticks(b.goal[:once]) - table.to_ticks(a.goal[::2][:once])).max() <= 1
+
+
+def test_replay_of_a_particle_trajectory_goes_through_the_ik(rt, tmp_path: Path, cli_env) -> None:
+    traj = tmp_path / "sway.npz"
+    assert (
+        main(["simulate", str(rt.DATA / "sway.toml"), "--duration", "1", "--out", str(traj)]) == 0
+    )
+    stats = tmp_path / "s.json"
+    assert main(["replay", str(traj), "--stats", str(stats)]) == 0
+    d = json.loads(stats.read_text())
+    assert d["exit_reason"] == "completed" and d["frames"] >= 95
