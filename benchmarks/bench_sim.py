@@ -2,11 +2,13 @@
 
 Run: python benchmarks/bench_sim.py [--quick]
 
-Two models: a 10-mass 3-D spring network (a chain with cross links, ~2N links, damped, rest
-lengths, gravity, one end fixed) and a 100 x 100 spring grid (10 000 masses, ~20 000
-links). Both engines run the same model from the same state; the script checks that they
-agree and prints steps/s, link updates/s and the ratio, measured in the same run (this
-machine is shared: only the side-by-side ratio is meaningful).
+Three models: a 10-mass 3-D spring network (a chain with cross links, ~2N links, damped,
+rest lengths, gravity, one end fixed), the documented salsa sketch (docs/examples:
+zero-length and rest-length springs, a contact, axis masks: what dance verbs look like) and
+a 100 x 100 spring grid (10 000 masses, ~20 000 links). Both engines run the same model
+from the same state; the script checks that they agree and prints steps/s, link updates/s
+and the ratio, measured in the same run (this machine is shared: only the side-by-side
+ratio is meaningful).
 """
 
 from __future__ import annotations
@@ -23,7 +25,7 @@ import numpy as np
 sys.path.insert(0, os.path.join(os.path.dirname(__file__), ".."))
 
 from sim.engine import Simulation
-from sim.model import Model, model_from_document
+from sim.model import Model, load_model, model_from_document
 
 
 def network_document(n: int) -> dict:
@@ -99,7 +101,11 @@ def grid_document(side: int) -> dict:
 
 
 class PythonLoop:
-    """The straightforward engine: the same scheme and formulas, one link at a time."""
+    """The straightforward engine: the same scheme and formulas, one link at a time.
+
+    Handles what the benchmarked models use: springs (zero-length isotropic, or with a rest
+    length and damping along the link), contacts, attractions, axis masks, constant forces.
+    """
 
     def __init__(self, model: Model) -> None:
         self.dt = model.dt
@@ -108,37 +114,53 @@ class PythonLoop:
             [p[a] - v[a] * model.dt for a in range(3)]
             for p, v in zip(model.x0, model.v0, strict=True)
         ]
-        self.fixed = list(map(bool, model.fixed))
         self.scale = [
             0.0 if f else model.dt**2 / m for f, m in zip(model.fixed, model.mass, strict=True)
         ]
         self.const = [list(map(float, f)) for f in model.force]
-        s = model.springs
-        self.links = [
-            (int(i), int(j), float(k), float(z) / model.dt, float(length))
-            for i, j, k, z, length in zip(s.i, s.j, s.stiffness, s.damping, s.length, strict=True)
-        ]
+        self.links = []
+        for group in (model.springs, model.contacts, model.attractions):
+            for k in range(len(group)):
+                self.links.append(
+                    (
+                        group.kind,
+                        int(group.i[k]),
+                        int(group.j[k]),
+                        float(group.stiffness[k]),
+                        float(group.damping[k]) / model.dt,
+                        float(group.length[k]),
+                        [float(a) for a in group.axes[k]],
+                    )
+                )
 
     def step(self, n: int) -> None:
         x, xp = self.x, self.xp
         for _ in range(n):
             f = [list(c) for c in self.const]
-            for i, j, k, z, length in self.links:
+            for kind, i, j, k, z, length, (ax, ay, az) in self.links:
                 xi, xj, pi, pj = x[i], x[j], xp[i], xp[j]
-                dx, dy, dz = xj[0] - xi[0], xj[1] - xi[1], xj[2] - xi[2]
-                d = math.sqrt(dx * dx + dy * dy + dz * dz)
-                rx = dx - (pj[0] - pi[0])
-                ry = dy - (pj[1] - pi[1])
-                rz = dz - (pj[2] - pi[2])
-                rate = (rx * dx + ry * dy + rz * dz) / (d * d)
-                c = k * (d - length) / d + z * rate
+                dx, dy, dz = (xj[0] - xi[0]) * ax, (xj[1] - xi[1]) * ay, (xj[2] - xi[2]) * az
+                rx = dx - (pj[0] - pi[0]) * ax
+                ry = dy - (pj[1] - pi[1]) * ay
+                rz = dz - (pj[2] - pi[2]) * az
+                if kind == "spring" and length == 0.0:
+                    fx, fy, fz = -k * dx - z * rx, -k * dy - z * ry, -k * dz - z * rz
+                else:
+                    d = math.sqrt(dx * dx + dy * dy + dz * dz)
+                    if (kind == "contact" and d >= length) or (
+                        kind == "attraction" and d <= length
+                    ):
+                        continue
+                    rate = (rx * dx + ry * dy + rz * dz) / (d * d)
+                    c = -(k * (d - length) / d + z * rate)
+                    fx, fy, fz = c * dx, c * dy, c * dz
                 fi, fj = f[i], f[j]
-                fi[0] += c * dx
-                fi[1] += c * dy
-                fi[2] += c * dz
-                fj[0] -= c * dx
-                fj[1] -= c * dy
-                fj[2] -= c * dz
+                fi[0] -= fx
+                fi[1] -= fy
+                fi[2] -= fz
+                fj[0] += fx
+                fj[1] += fy
+                fj[2] += fz
             new = []
             for m, (p, q, fm) in enumerate(zip(x, xp, f, strict=True)):
                 s = self.scale[m]
@@ -163,8 +185,7 @@ def measure(step, steps: int, repeats: int) -> float:
     return best
 
 
-def bench(doc: dict, numpy_steps: int, python_steps: int, repeats: int) -> None:
-    model = model_from_document(doc, origin=f"verb:{doc['model']['name']}")
+def bench(model: Model, numpy_steps: int, python_steps: int, repeats: int) -> None:
     links = model.n_links
     sim = Simulation(model)
     loop = PythonLoop(model)
@@ -173,7 +194,9 @@ def bench(doc: dict, numpy_steps: int, python_steps: int, repeats: int) -> None:
     error = float(np.abs(sim._x - np.array(loop.x)).max())
     fast = measure(sim.step, numpy_steps, repeats)
     slow = measure(loop.step, python_steps, repeats)
-    print(f"{model.name}: {len(model.names)} masses, {links} links")
+    print(
+        f"{model.name}: {len(model.names)} masses ({int(model.fixed.sum())} fixed), {links} links"
+    )
     print(f"  numpy engine : {fast:12,.0f} steps/s  {fast * links:14,.0f} link updates/s")
     print(f"  python loop  : {slow:12,.0f} steps/s  {slow * links:14,.0f} link updates/s")
     print(f"  ratio numpy/python: {fast / slow:.1f}x   (positions agree to {error:.1e} m)")
@@ -191,8 +214,14 @@ def main() -> None:
     cpu = _cpu_name()
     if cpu:
         print(f"cpu: {cpu}")
-    bench(network_document(10), int(200_000 * scale), int(20_000 * scale), 3)
-    bench(grid_document(100), int(2_000 * scale) or 50, 5, 2)
+    network = model_from_document(network_document(10), origin="verb:network10")
+    bench(network, int(200_000 * scale), int(20_000 * scale), 3)
+    salsa = load_model(
+        os.path.join(os.path.dirname(__file__), "..", "docs", "examples", "salsa-sketch.toml")
+    )
+    bench(salsa, int(200_000 * scale), int(20_000 * scale), 3)
+    grid = model_from_document(grid_document(100), origin="verb:grid100")
+    bench(grid, int(2_000 * scale) or 50, 5, 2)
     print("targets: >= 40,000 steps/s (10 masses), >= 1.5e7 link updates/s (grid)")
 
 

@@ -89,12 +89,9 @@ class Simulation:
         zero = springs.length == 0.0
         if zero.any():
             self._kernels.append(LinearSpring(_subset(springs, zero), n, scale, h))
-        if (~zero).any():
-            self._kernels.append(RadialSpring(_subset(springs, ~zero), n, scale, h, None))
-        if len(model.contacts):
-            self._kernels.append(RadialSpring(model.contacts, n, scale, h, "below"))
-        if len(model.attractions):
-            self._kernels.append(RadialSpring(model.attractions, n, scale, h, "above"))
+        radial = [_subset(springs, ~zero), model.contacts, model.attractions]
+        if any(len(group) for group in radial):
+            self._kernels.append(RadialSpring(radial, n, scale, h))
         self._exchanges = (
             Exchanges(model.exchanges, self._x, self._inverse_mass)
             if len(model.exchanges)

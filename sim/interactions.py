@@ -105,21 +105,33 @@ class LinearSpring:
 
 
 class RadialSpring:
-    """Springs with a rest length, contacts (active below l) and attractions (above l)."""
+    """Springs with a rest length, contacts (active below l) and attractions (above l).
 
-    def __init__(
-        self, links: LinkSet, n: int, scale: np.ndarray, dt: float, gate: str | None
-    ) -> None:
-        self.inc = Incidence(links.i, links.j, n, scale)
-        self.gate = gate  # None (always), "below" (contact), "above" (attraction)
-        self.masked = bool((links.axes != 1.0).any())
-        self.axes = links.axes
-        self.k = links.stiffness.copy()
-        self.kl = links.stiffness * links.length
-        self.length = links.length.copy()
-        self.z = links.damping / dt
-        self.damped = bool((links.damping > 0).any())
-        count = len(links)
+    The three kinds share one formula and differ only in when it acts, so they are stepped
+    together: one gather and one scatter for all of them, with a per-link activity window
+    `low < d < high` (spring: always; contact: `d < threshold`; attraction: `d > threshold`).
+    """
+
+    def __init__(self, groups: list[LinkSet], n: int, scale: np.ndarray, dt: float) -> None:
+        groups = [g for g in groups if len(g)]
+        cat = np.concatenate
+        i, j = cat([g.i for g in groups]), cat([g.j for g in groups])
+        self.inc = Incidence(i, j, n, scale)
+        self.axes = cat([g.axes for g in groups])
+        self.masked = bool((self.axes != 1.0).any())
+        self.k = cat([g.stiffness for g in groups])
+        self.length = cat([g.length for g in groups])
+        self.kl = self.k * self.length
+        self.z = cat([g.damping for g in groups]) / dt
+        self.damped = bool((self.z > 0).any())
+        self.low = cat(
+            [g.length if g.kind == "attraction" else np.full(len(g), -1.0) for g in groups]
+        )
+        self.high = cat(
+            [g.length if g.kind == "contact" else np.full(len(g), np.inf) for g in groups]
+        )
+        self.gated = any(g.kind != "spring" for g in groups)
+        count = len(i)
         self.delta = np.empty((count, 3))
         self.dv = np.empty((count, 3))
         self.sq = np.empty((count, 3))
@@ -128,7 +140,13 @@ class RadialSpring:
         self.c = np.empty(count)
         self.r = np.empty(count)
         self.active = np.empty(count, dtype=bool)
+        self.above = np.empty(count, dtype=bool)
         self.ones = np.ones(3)
+
+    def _activity(self, d: np.ndarray) -> np.ndarray:
+        np.less(d, self.high, out=self.active)
+        np.greater(d, self.low, out=self.above)
+        return np.logical_and(self.active, self.above, out=self.active)
 
     def add_forces(self, x: np.ndarray, v: np.ndarray, acc: np.ndarray) -> None:
         delta, d2, d, c = self.delta, self.d2, self.d, self.c
@@ -149,12 +167,8 @@ class RadialSpring:
             np.divide(self.r, d2, out=self.r)
             np.multiply(self.r, self.z, out=self.r)
             np.subtract(c, self.r, out=c)
-        if self.gate == "below":
-            np.less(d, self.length, out=self.active)
-            np.multiply(c, self.active, out=c)
-        elif self.gate == "above":
-            np.greater(d, self.length, out=self.active)
-            np.multiply(c, self.active, out=c)
+        if self.gated:
+            np.multiply(c, self._activity(d), out=c)
         np.multiply(delta, c[:, None], out=self.sq)
         self.inc.scatter_add(self.sq, acc)
 
@@ -162,11 +176,10 @@ class RadialSpring:
         delta = self.inc.gather(x, self.delta)
         if self.masked:
             delta = delta * self.axes
-        stretch = np.sqrt(np.einsum("ij,ij->i", delta, delta)) - self.length
-        if self.gate == "below":
-            stretch = np.minimum(stretch, 0.0)
-        elif self.gate == "above":
-            stretch = np.maximum(stretch, 0.0)
+        d = np.sqrt(np.einsum("ij,ij->i", delta, delta))
+        stretch = d - self.length
+        if self.gated:
+            stretch = stretch * self._activity(d)
         return float(0.5 * self.k @ (stretch * stretch))
 
 

@@ -112,8 +112,8 @@ def summary(sim: Simulation, traj: Trajectory, wall_s: float) -> str:
     speed = f"{steps / wall_s:,.0f} steps/s" if wall_s > 0 else "-"
     e0, e1 = traj.total[0], traj.total[-1]
     lines = [
-        f"model {model.name!r} ({model.origin}): {free} masses, "
-        f"{len(model.names) - free} fixed points, {kinds}",
+        f"model {model.name!r} ({model.origin}): {_count(free, 'mass', 'masses')}, "
+        f"{_count(len(model.names) - free, 'fixed point', 'fixed points')}, {kinds}",
         f"dt {model.dt:g} s, {steps} steps to t = {traj.t[-1]:g} s, {len(traj)} frames, "
         f"{wall_s:.3f} s wall ({speed})",
         f"energy J: start {e0:.6g}, end {e1:.6g}, min {traj.total.min():.6g}, "
@@ -131,3 +131,7 @@ def summary(sim: Simulation, traj: Trajectory, wall_s: float) -> str:
             f"z {span[2]:.3f} m, ends at ({p[-1, 0]:.3f}, {p[-1, 1]:.3f}, {p[-1, 2]:.3f})"
         )
     return "\n".join(lines)
+
+
+def _count(n: int, one: str, many: str) -> str:
+    return f"{n} {one if n == 1 else many}"
