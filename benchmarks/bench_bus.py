@@ -26,7 +26,7 @@ from dynamixel_sdk import COMM_SUCCESS, GroupSyncRead, GroupSyncWrite, PacketHan
 
 sys.path.insert(0, os.path.join(os.path.dirname(__file__), ".."))
 
-from hardware.emulator import EmulatedBus, ServoSpec  # noqa: E402
+from hardware.emulator import EmulatedBus, ServoSpec
 
 GOAL, PRESENT = 116, 132
 

@@ -184,7 +184,9 @@ def _register(entry: dict, source: Path) -> Register:
             unit=entry.get("unit", ""),
             scale=float(entry.get("scale", 1.0)),
             signed=bool(entry.get("signed", False)),
-            mode_range={int(k): (int(v[0]), int(v[1])) for k, v in entry.get("mode_range", {}).items()},
+            mode_range={
+                int(k): (int(v[0]), int(v[1])) for k, v in entry.get("mode_range", {}).items()
+            },
         )
     except (KeyError, ValueError, TypeError) as exc:
         raise HardwareError(

@@ -49,7 +49,9 @@ def main(argv: list[str] | None = None) -> int:
         sock.sendall(json.dumps({"error": str(exc)}).encode() + b"\n")
         return 2
     install_stop_signals(server)
-    sock.sendall(json.dumps({"ready": True, "port": server.port, "pid": os.getpid()}).encode() + b"\n")
+    sock.sendall(
+        json.dumps({"ready": True, "port": server.port, "pid": os.getpid()}).encode() + b"\n"
+    )
     server.serve(sock)
     return 0
 

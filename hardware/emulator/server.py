@@ -71,7 +71,7 @@ HISTORY_MAX = 200_000
 TCGETS2 = 0x802C542A  # Linux <asm-generic/ioctls.h>, struct termios2 is 44 bytes
 _TERMIOS2 = struct.Struct("36xII")
 
-I = Instruction
+I = Instruction  # noqa: E741 - reads like the e-Manual: I.PING, I.READ
 _READS = {I.READ, I.SYNC_READ, I.FAST_SYNC_READ, I.BULK_READ, I.FAST_BULK_READ}
 _U16 = struct.Struct("<H")
 
@@ -251,10 +251,19 @@ class BusServer:
             self.send(replies, rx_end, baud, now)
 
     # --- instructions -------------------------------------------------------------------------
-    def _status(self, servo: Servo, error: int, data: bytes, inst: int) -> bytes | None:
-        srl = servo.status_return_level
+    def _status(
+        self,
+        servo: Servo,
+        error: int,
+        data: bytes,
+        inst: int,
+        before: tuple[int, int] | None = None,
+    ) -> bytes | None:
+        """The reply, under the ID and Status Return Level the servo had before (``before``)
+        the instruction: a write to ID 7 or 68 is answered the old way."""
+        sid, srl = before if before is not None else (servo.id, servo.status_return_level)
         if inst == I.PING or srl == 2 or (srl == 1 and inst in _READS):
-            return build_status(servo.id, error | servo.error_byte, data)
+            return build_status(sid, error | servo.error_byte, data)
         return None
 
     def _unicast(self, servo: Servo, pkt: Packet, now: float) -> bytes | None:
@@ -262,7 +271,9 @@ class BusServer:
         if inst == I.PING:
             info = servo.info
             return build_status(
-                servo.id, servo.error_byte, _U16.pack(info.model_number) + bytes((servo.mem[servo.a_firmware],))
+                servo.id,
+                servo.error_byte,
+                _U16.pack(info.model_number) + bytes((servo.mem[servo.a_firmware],)),
             )
         if inst == I.READ:
             if len(p) != 4:
@@ -274,6 +285,7 @@ class BusServer:
             if len(p) < 3:
                 return self._status(servo, ErrorNumber.DATA_LENGTH, b"", inst)
             addr, data = _u16(p, 0), p[2:]
+            before = (servo.id, servo.status_return_level)
             if inst == I.WRITE:
                 error = servo.write_wire(addr, data, now)
             else:
@@ -281,7 +293,7 @@ class BusServer:
                 if not error:
                     servo.registered = (addr, data)
                     servo.mem[servo.a_registered] = 1
-            return self._status(servo, error, b"", inst)
+            return self._status(servo, error, b"", inst, before)
         if inst == I.ACTION:
             self._action(servo, now)
             return None
@@ -367,7 +379,11 @@ class BusServer:
         return replies
 
     def _reads(
-        self, targets: list[tuple[int, int, int]], group: dict[int, list[Servo]], now: float, fast: bool
+        self,
+        targets: list[tuple[int, int, int]],
+        group: dict[int, list[Servo]],
+        now: float,
+        fast: bool,
     ) -> list[tuple[Servo, bytes]]:
         replies: list[tuple[Servo, bytes]] = []
         segments: list[tuple[int, int, bytes]] = []
@@ -389,7 +405,9 @@ class BusServer:
         return replies
 
     # --- bytes out ------------------------------------------------------------------------------
-    def send(self, replies: list[tuple[Servo, bytes]], rx_end: float, baud: int, now: float) -> None:
+    def send(
+        self, replies: list[tuple[Servo, bytes]], rx_end: float, baud: int, now: float
+    ) -> None:
         if not replies:
             return
         corrupt = self.faults.corrupt
@@ -469,7 +487,7 @@ class BusServer:
             servo.inject(event, now)
         self._index = None
 
-    # --- control channel ---------------------------------------------------------------------------
+    # --- control channel ------------------------------------------------------------------
     def control(self, request: dict) -> object:
         op = request["op"]
         args = request.get("args", [])
@@ -602,7 +620,7 @@ class BusServer:
 def install_stop_signals(server: BusServer) -> None:
     """SIGINT/SIGTERM end the loop cleanly (the CLI and the child process both use this)."""
 
-    def stop(signum, frame):  # noqa: ARG001
+    def stop(signum, frame):
         server.running = False
 
     signal.signal(signal.SIGINT, stop)

@@ -443,8 +443,7 @@ class Servo:
     def move_by_hand(self, raw: float, now: float) -> None:
         if self.torque:
             raise HardwareError(
-                f"servo {self.id} has torque on: a hand cannot move it; "
-                "write torque_enable 0 first"
+                f"servo {self.id} has torque on: a hand cannot move it; write torque_enable 0 first"
             )
         self.advance(now)
         self.hand_script = []

@@ -43,7 +43,8 @@ def describe(packet: Packet) -> str:
             return f"addr={addr} len={n} " + " ".join(items)
         if inst in (Instruction.BULK_READ, Instruction.FAST_BULK_READ):
             items = [
-                f"{p[i]}@{_le(p[i + 1 : i + 3])}/{_le(p[i + 3 : i + 5])}" for i in range(0, len(p), 5)
+                f"{p[i]}@{_le(p[i + 1 : i + 3])}/{_le(p[i + 3 : i + 5])}"
+                for i in range(0, len(p), 5)
             ]
             return " ".join(items)
         if inst == Instruction.BULK_WRITE:
@@ -67,7 +68,9 @@ class TraceWriter:
         self.json = self.path.endswith(".jsonl")
         self._f: IO[str] = open(self.path, "w", buffering=1)  # noqa: SIM115 - closed in close()
 
-    def packet(self, now: float, direction: str, packet: Packet, raw: bytes, note: str = "") -> None:
+    def packet(
+        self, now: float, direction: str, packet: Packet, raw: bytes, note: str = ""
+    ) -> None:
         t = now - self.t0
         name = "FAST_STATUS" if packet.instruction == 0x55 and packet.id == 0xFE else None
         name = name or _NAMES.get(packet.instruction, f"0x{packet.instruction:02X}")
