@@ -120,3 +120,40 @@ def test_lossy_link_every_failure_counted_none_unreported(kit, tmp_path):
     assert lost == writes_lost
     assert set(histories[0][1:]) <= set(sent[:, 0].tolist())
     assert bus.telemetry, "telemetry still got its slots on a lossy link"
+
+
+def test_overload_reported_by_joint_and_recovered_when_asked(kit):
+    joints = kit.make_joints(range(1, 5))
+    goal = np.zeros(4)
+    with kit.emulated(kit.specs_for(joints)) as emu, kit.streaming(emu.port, joints) as bus:
+        assert bus.cycle(goal).hardware_errors == {}
+        emu.inject(2, "overload")
+        r = wait_for(lambda: (x := bus.cycle(goal)).hardware_errors and x)
+        assert r.hardware_errors == {"j2": ["overload"]}
+        assert bus.counters["hardware_errors"] == 1
+        assert emu.read(2, "torque_enable") == 0  # the servo shut down
+        # reported, never silently fixed: it stays latched cycle after cycle
+        for _ in range(20):
+            r = bus.cycle(goal)
+        assert r.hardware_errors == {"j2": ["overload"]}
+        assert bus.counters["hardware_errors"] == 1  # read once, not every cycle
+        assert bus.hardware_errors() == {"j2": ["overload"]}
+        assert emu.read(2, "hardware_error_status") == 1 << 5
+        bus.recover(["j2"])
+        assert emu.read(2, "hardware_error_status") == 0
+        assert emu.read(2, "torque_enable") == 1
+        assert emu.read(2, "bus_watchdog") == 25  # re-armed (0.5 s)
+        assert emu.read(2, "return_delay_time") == 0
+        assert bus.hardware_errors() == {}
+        # and it follows goals again
+        target = np.array([0.0, 0.3, 0.0, 0.0])
+        ok = wait_for(lambda: abs(bus.cycle(target).present_rad[1] - 0.3) < 0.01, timeout_s=3.0)
+        assert ok
+        assert bus.cycle(target).hardware_errors == {}
+
+
+def test_recover_unknown_joint_is_clear(kit):
+    joints = kit.make_joints([1])
+    with kit.emulated(kit.specs_for(joints)) as emu, kit.servo_bus(emu.port, joints) as bus:
+        with pytest.raises(Exception, match="no joint named 'knee'"):
+            bus.recover(["knee"])
