@@ -56,6 +56,18 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def add_render_arguments(parser: argparse.ArgumentParser) -> None:
     """Extension point: picture options (--plot, --animate, --puppet) are added here."""
+    parser.add_argument(
+        "--plot", metavar="PNG", help="write a picture: paths, coordinates over time, energies"
+    )
+    parser.add_argument(
+        "--animate", metavar="GIF|MP4", help="write an animation (.gif; .mp4 needs ffmpeg)"
+    )
+    parser.add_argument(
+        "--view",
+        choices=("floor", "front", "side"),
+        default=None,
+        help="plane of the pictures (default: the verb's own, else where things move)",
+    )
 
 
 def parse_sets(items: list[str]) -> dict[str, float]:
@@ -100,6 +112,16 @@ def _check_out(path: str) -> None:
 
 def _render(args: argparse.Namespace, trajectory: Trajectory) -> int:
     """Extension point: pictures of the trajectory (--plot/--animate). Returns exit status."""
+    if getattr(args, "plot", None) or getattr(args, "animate", None):
+        from sim import pictures
+
+        view = getattr(args, "view", None)
+        if args.plot:
+            print(f"wrote {pictures.plot(trajectory, args.plot, view=view)}")
+        if args.animate:
+            overlay = getattr(args, "overlay", None)  # a stick figure, set by --puppet
+            path = pictures.animate(trajectory, args.animate, view=view, overlay=overlay)
+            print(f"wrote {path}")
     return 0
 
 

@@ -1,0 +1,285 @@
+"""Pictures of a trajectory: a still plot (`--plot`) and an animation (`--animate`).
+
+matplotlib with the Agg backend only: pictures are files, never windows, so this works the
+same on a laptop, in CI and on the puppet's computer. The view (which plane to look at)
+comes from the caller, else from the built-in verb that made the trajectory (floor plane
+for steps, frontal for squat and salsa), else from where the particles actually move.
+"""
+
+from __future__ import annotations
+
+import math
+import shutil
+import sys
+from collections.abc import Callable, Sequence
+from pathlib import Path
+from typing import Any
+
+import matplotlib
+
+matplotlib.use("Agg")
+
+import matplotlib.pyplot as plt
+import numpy as np
+from matplotlib import animation
+
+from sim.errors import ModelError
+from sim.trajectory import Trajectory
+
+# view name -> (horizontal axis, vertical axis, title)
+VIEWS: dict[str, tuple[int, int, str]] = {
+    "floor": (0, 1, "floor plane (from above)"),
+    "front": (1, 2, "frontal plane (facing the dancer)"),
+    "side": (0, 2, "sagittal plane (from the side)"),
+}
+AXIS_NAMES = "xyz"
+MAX_FPS = 25.0
+MAX_FRAMES = 1500
+Segment = tuple[Sequence[float], Sequence[float]]
+Overlay = Callable[[int], Sequence[Segment]]
+
+
+# ----------------------------------------------------------------------------- helpers
+
+
+def choose_view(trajectory: Trajectory, view: str | None = None) -> str:
+    """The plane to draw: explicit, else the verb's preference, else the two axes along
+    which the free particles move most."""
+    if view is not None:
+        if view not in VIEWS:
+            raise ModelError(f"view '{view}' is unknown (use: {', '.join(VIEWS)})")
+        return view
+    preferred = _verb_view(trajectory)
+    if preferred in VIEWS:
+        return preferred
+    spread = np.ptp(trajectory.positions, axis=0).max(axis=0)  # (3,) per axis
+    first, second = sorted(np.argsort(spread)[-2:])
+    for name, (h, v, _) in VIEWS.items():
+        if (h, v) == (first, second):
+            return name
+    return "front"
+
+
+def _verb_view(trajectory: Trajectory) -> str | None:
+    name = str(trajectory.meta.get("model", ""))
+    try:
+        from sim.verbs import REGISTRY
+    except ImportError:  # pragma: no cover - the verbs ship with sim
+        return None
+    verb = REGISTRY.get(name)
+    return verb.view if verb is not None else None
+
+
+def links_of(trajectory: Trajectory) -> list[tuple[int, int]]:
+    """Index pairs of the model's links, rebuilt from the trajectory's origin if possible.
+
+    A trajectory does not carry its links, but it names its model: a built-in verb (with
+    the parameter values it ran with) or a model file. If that cannot be rebuilt (file
+    moved, edited), the animation simply draws particles without links.
+    """
+    from sim.model import load_model
+
+    origin = str(trajectory.meta.get("origin", ""))
+    params = trajectory.meta.get("params") or {}
+    try:
+        if origin.startswith("verb:"):
+            own = {k: float(v) for k, v in params.items() if "." not in k}
+            model = load_model(origin[5:], own)
+        elif origin and Path(origin).is_file():
+            model = load_model(origin)
+        else:
+            return []
+    except (ModelError, OSError, ValueError):
+        return []
+    if tuple(model.names) != tuple(trajectory.names):
+        return []
+    pairs: list[tuple[int, int]] = []
+    for group in model.links.values():
+        pairs += [(int(a), int(b)) for a, b in zip(group.i, group.j, strict=True)]
+    return sorted(set(pairs))
+
+
+def _shown(trajectory: Trajectory) -> dict[str, int]:
+    """Landmark (or, without landmarks, particle) label -> particle index, moving ones."""
+    if trajectory.landmarks:
+        return {lm: trajectory.index(p) for lm, p in trajectory.landmarks.items()}
+    return {n: k for k, n in enumerate(trajectory.names[:8])}
+
+
+# ----------------------------------------------------------------------------- plot
+
+
+def plot(trajectory: Trajectory, path: str | Path, view: str | None = None) -> Path:
+    """A PNG: the paths in the verb's plane, coordinates over time, and the energies."""
+    path = Path(path)
+    _check_folder(path)
+    view = choose_view(trajectory, view)
+    h, v, title = VIEWS[view]
+    t = trajectory.t
+    shown = _shown(trajectory)
+    fig = plt.figure(figsize=(11, 5.5), dpi=80)
+    grid = fig.add_gridspec(3, 2, width_ratios=(1.0, 1.3))
+    ax_path = fig.add_subplot(grid[:, 0])
+    colors = plt.rcParams["axes.prop_cycle"].by_key()["color"]
+    for k, (label, index) in enumerate(shown.items()):
+        p = trajectory.positions[:, index]
+        c = colors[k % len(colors)]
+        ax_path.plot(p[:, h], p[:, v], color=c, lw=1.2, label=label)
+        ax_path.plot(p[0, h], p[0, v], "o", color=c, ms=4)
+        ax_path.plot(p[-1, h], p[-1, v], "s", color=c, ms=4)
+    ax_path.set_xlabel(f"{AXIS_NAMES[h]} (m)")
+    ax_path.set_ylabel(f"{AXIS_NAMES[v]} (m)")
+    ax_path.set_aspect("equal", adjustable="datalim")
+    ax_path.set_title(f"{trajectory.meta.get('model', 'model')}: {title}", fontsize=10)
+    ax_path.legend(fontsize=7, loc="best")
+    ax_path.grid(alpha=0.3)
+    for row, axis in enumerate((h, v)):
+        ax = fig.add_subplot(grid[row, 1])
+        for k, (label, index) in enumerate(shown.items()):
+            ax.plot(
+                t,
+                trajectory.positions[:, index, axis],
+                color=colors[k % len(colors)],
+                lw=1.0,
+                label=label,
+            )
+        ax.set_ylabel(f"{AXIS_NAMES[axis]} (m)")
+        ax.grid(alpha=0.3)
+        ax.tick_params(labelbottom=False)
+    ax_e = fig.add_subplot(grid[2, 1])
+    ax_e.plot(t, trajectory.kinetic, lw=1.0, label="kinetic")
+    ax_e.plot(t, trajectory.potential, lw=1.0, label="potential")
+    ax_e.plot(t, trajectory.total, lw=1.4, color="k", label="total")
+    ax_e.set_ylabel("energy (J)")
+    ax_e.set_xlabel("time (s)")
+    ax_e.legend(fontsize=7, loc="best")
+    ax_e.grid(alpha=0.3)
+    fig.tight_layout()
+    fig.savefig(path)
+    plt.close(fig)
+    return path
+
+
+# ----------------------------------------------------------------------------- animate
+
+
+def animate(
+    trajectory: Trajectory,
+    path: str | Path,
+    view: str | None = None,
+    overlay: Overlay | None = None,
+    progress: bool = True,
+    links: Sequence[tuple[int, int]] | None = None,
+    fps: float | None = None,
+) -> Path:
+    """A GIF (Pillow) or MP4 (ffmpeg, if installed): particles and links moving.
+
+    Frames are taken from the trajectory at up to 25 per second of simulated time and
+    played in real time. `overlay(frame_index)` may return 3-D line segments (for example
+    a puppet's stick figure) drawn over the particles; `frame_index` indexes the
+    trajectory. A progress bar goes to stderr while frames render.
+    """
+    path = Path(path)
+    _check_folder(path)
+    suffix = path.suffix.lower()
+    if suffix not in (".gif", ".mp4"):
+        raise ModelError(f"--animate {path}: unknown picture suffix (use .gif or .mp4)")
+    if suffix == ".mp4" and not animation.FFMpegWriter.isAvailable():
+        raise ModelError(
+            f"--animate {path}: writing MP4 needs ffmpeg, which is not installed; use .gif"
+        )
+    view = choose_view(trajectory, view)
+    h, v, title = VIEWS[view]
+    if links is None:
+        links = links_of(trajectory)
+    count = len(trajectory)
+    rate = float(trajectory.meta.get("rate_hz") or _rate(trajectory))
+    fps = min(MAX_FPS, rate) if fps is None else fps
+    stride = max(1, round(rate / fps))
+    frames = list(range(0, count, stride))
+    if len(frames) > MAX_FRAMES:
+        frames = frames[:MAX_FRAMES]
+    fps = rate / stride
+    pos = trajectory.positions
+    lo = pos[:, :, [h, v]].min(axis=(0, 1))
+    hi = pos[:, :, [h, v]].max(axis=(0, 1))
+    pad = 0.1 * max(float((hi - lo).max()), 0.05)
+    fig, ax = plt.subplots(figsize=(5, 5), dpi=72)
+    ax.set_xlim(lo[0] - pad, hi[0] + pad)
+    ax.set_ylim(lo[1] - pad, hi[1] + pad)
+    ax.set_aspect("equal")
+    ax.set_xlabel(f"{AXIS_NAMES[h]} (m)")
+    ax.set_ylabel(f"{AXIS_NAMES[v]} (m)")
+    ax.grid(alpha=0.3)
+    ax.set_title(f"{trajectory.meta.get('model', 'model')}: {title}", fontsize=9)
+    (link_lines,) = ax.plot([], [], "-", color="tab:blue", lw=1.2, alpha=0.7)
+    (dots,) = ax.plot([], [], "o", color="tab:red", ms=5)
+    (extra,) = ax.plot([], [], "-", color="k", lw=2.0)
+    clock = ax.text(0.02, 0.96, "", transform=ax.transAxes, fontsize=8, va="top")
+
+    def segments_xy(segs: Sequence[Segment]) -> tuple[list[float], list[float]]:
+        xs: list[float] = []
+        ys: list[float] = []
+        for a, b in segs:
+            xs += [float(a[h]), float(b[h]), math.nan]
+            ys += [float(a[v]), float(b[v]), math.nan]
+        return xs, ys
+
+    def draw(k: int) -> tuple[Any, ...]:
+        p = pos[frames[k]]
+        dots.set_data(p[:, h], p[:, v])
+        xs, ys = segments_xy([(p[a], p[b]) for a, b in links])
+        link_lines.set_data(xs, ys)
+        if overlay is not None:
+            ox, oy = segments_xy(overlay(frames[k]))
+            extra.set_data(ox, oy)
+        clock.set_text(f"t = {trajectory.t[frames[k]]:.2f} s")
+        return dots, link_lines, extra, clock
+
+    anim = animation.FuncAnimation(fig, draw, frames=len(frames), blit=False)
+    writer: animation.AbstractMovieWriter
+    if suffix == ".gif":
+        writer = animation.PillowWriter(fps=fps)
+    else:
+        writer = animation.FFMpegWriter(fps=fps)
+    callback = _progress_bar(path.name) if progress else None
+    tmp = path.with_name(f".{path.name}.tmp{path.suffix}")
+    try:
+        anim.save(str(tmp), writer=writer, progress_callback=callback)
+        tmp.replace(path)
+    finally:
+        plt.close(fig)
+        if tmp.exists():
+            tmp.unlink()
+        if progress:
+            sys.stderr.write("\n")
+            sys.stderr.flush()
+    return path
+
+
+def _rate(trajectory: Trajectory) -> float:
+    if len(trajectory) < 2:
+        return MAX_FPS
+    return 1.0 / float(np.median(np.diff(trajectory.t)))
+
+
+def _progress_bar(label: str, width: int = 30) -> Callable[[int, int], None]:
+    def report(done: int, total: int) -> None:
+        total = max(total, 1)
+        filled = int(width * (done + 1) / total)
+        bar = "#" * filled + "." * (width - filled)
+        sys.stderr.write(f"\rrendering {label} [{bar}] {done + 1}/{total} frames")
+        sys.stderr.flush()
+
+    return report
+
+
+def _check_folder(path: Path) -> None:
+    folder = path.parent if str(path.parent) else Path(".")
+    if not folder.is_dir():
+        raise ModelError(f"{path}: folder {folder} does not exist")
+
+
+def ffmpeg_available() -> bool:
+    """True if MP4 output can be written (ffmpeg on PATH)."""
+    return shutil.which("ffmpeg") is not None
