@@ -31,7 +31,7 @@ LINK_KINDS = ("spring", "contact", "attraction", "exchange")
 AXES = "xyz"
 
 _TOP_KEYS = {"model", "params", "mass", "link", "landmarks", "part"}
-_MODEL_KEYS = {"name", "dt", "gravity", "description"}
+_MODEL_KEYS = {"name", "dt", "gravity", "description", "tempo"}
 _MASS_KEYS = {"name", "mass", "position", "velocity", "fixed", "force"}
 _PART_KEYS = {"model", "verb", "prefix", "set"}
 _LINK_KEYS: dict[str, set[str]] = {
@@ -148,12 +148,23 @@ def load_model(
     """
     path = Path(source)
     if path.is_file():
-        if tempo is not None or quality:
+        if quality:
             raise ModelError(
-                f"{path}: --tempo and --quality need a built-in verb (`puppet verbs` lists "
-                "them); in a model file set the parameters directly with --set NAME=VALUE"
+                f"{path}: --quality needs a built-in verb (`puppet verbs` lists them); in a "
+                "model file set the parameters directly with --set NAME=VALUE"
             )
-        return load_file(path, overrides)
+        if tempo is None:
+            return load_file(path, overrides)
+        doc = _read_toml(path)
+        param = _tempo_param(doc)
+        if param is None:
+            raise ModelError(
+                f'{path}: --tempo needs a built-in verb, or [model] tempo = "PARAM" naming '
+                "the [params] entry (in BPM) that the tempo sets"
+            )
+        values = {**(overrides or {}), param: float(tempo)}
+        model = model_from_document(doc, origin=str(path), overrides=values)
+        return _with_extras(model, tempo=float(tempo), quality=())
     text = str(source)
     if path.suffix or os.sep in text or "/" in text:
         raise ModelError(f"{text}: no such model file")
@@ -207,6 +218,13 @@ def model_from_document(
     stack = (str(Path(origin).resolve()),) if not origin.startswith("verb:") else (origin,)
     assembly = _assemble(doc, origin, dict(overrides or {}), base, stack)
     return _build(assembly, origin)
+
+
+def _tempo_param(doc: Mapping[str, Any]) -> str | None:
+    """The `[params]` name a model file's `[model] tempo` declares, if any."""
+    table = doc.get("model", {})
+    param = table.get("tempo") if isinstance(table, Mapping) else None
+    return param if isinstance(param, str) else None
 
 
 def _with_extras(model: Model, tempo: float | None, quality: tuple[str, ...]) -> Model:
@@ -345,6 +363,12 @@ def _assemble(
         dt = ctx.number(model_table["dt"], "[model]", "dt")
         if dt <= 0:
             raise ctx.fail("[model]", f"key 'dt' must be > 0 s, not {dt}")
+    if "tempo" in model_table and model_table["tempo"] not in params:
+        raise ctx.fail(
+            "[model]",
+            f"key 'tempo' must name a [params] entry (the BPM --tempo sets), not "
+            f"{model_table['tempo']!r}",
+        )
     gravity = (0.0, 0.0, 0.0)
     if "gravity" in model_table:
         gravity = ctx.vector(model_table["gravity"], "[model]", "gravity")

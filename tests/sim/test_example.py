@@ -45,3 +45,11 @@ def test_simulate_prints_a_summary_and_writes_files(cli, tmp_path):
     assert status == 0 and "wrote 1001 frames" in out
     traj = Trajectory.load(tmp_path / "salsa.npz")
     assert traj.meta["params"]["bpm"] == 120.0 and traj.meta["params"]["sway.bpm"] == 120.0
+
+
+def test_tempo_sets_the_parameter_the_file_declares():
+    model = load_model(SALSA, tempo=150.0)
+    assert model.params["bpm"] == 150.0 and model.params["sway.bpm"] == 150.0
+    assert model.tempo == 150.0
+    # one circle per beat: omega = 2 pi 150 / 60
+    assert model.params["sway.omega"] == np.float64(2 * np.pi * 150.0 / 60.0)
