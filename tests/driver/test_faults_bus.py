@@ -7,6 +7,8 @@ import time
 import numpy as np
 import pytest
 
+from hardware.errors import HardwareError
+
 
 def wait_for(predicate, timeout_s=3.0, step_s=0.01):
     deadline = time.monotonic() + timeout_s
@@ -154,6 +156,7 @@ def test_overload_reported_by_joint_and_recovered_when_asked(kit):
 
 def test_recover_unknown_joint_is_clear(kit):
     joints = kit.make_joints([1])
-    with kit.emulated(kit.specs_for(joints)) as emu, kit.servo_bus(emu.port, joints) as bus:
-        with pytest.raises(Exception, match="no joint named 'knee'"):
+    emu_cm = kit.emulated(kit.specs_for(joints))
+    with emu_cm as emu, kit.servo_bus(emu.port, joints) as bus:
+        with pytest.raises(HardwareError, match="no joint named 'knee'"):
             bus.recover(["knee"])

@@ -91,7 +91,7 @@ def test_configure_writes_the_calibration(kit):
 def test_limits_outside_one_turn_refused_before_any_write(kit):
     joints = [JointServo("hip", 1, "XL330-M288", 100, 1, -1.0, 1.0)]  # -1 rad -> tick -552
     with kit.emulated(kit.specs_for(joints)) as emu, kit.servo_bus(emu.port, joints) as bus:
-        with pytest.raises(HardwareError, match="hip.*outside 0..4095"):
+        with pytest.raises(HardwareError, match=r"hip.*outside 0\.\.4095"):
             bus.configure()
         assert emu.history(1, "return_delay_time") == []
 
@@ -111,13 +111,13 @@ def test_teach_mode_reads_hand_moves_with_torque_off(kit):
 def test_mixed_models_telemetry_in_si(kit):
     models = ["XL330-M288", "XL430-W250", "XM430-W350"]
     joints = kit.make_joints([1, 2, 3], models)
-    with kit.emulated(kit.specs_for(joints)) as emu:
-        with kit.streaming(emu.port, joints, telemetry_hz=50.0) as bus:
-            assert bus.fast  # XL430/XM430 firmware 46 >= 45
-            for _ in range(30):
-                r = bus.cycle(np.zeros(3))
-                assert r.t_total_s < 0.010 or r.overrun
-            tele = bus.telemetry
+    emu_cm = kit.emulated(kit.specs_for(joints))
+    with emu_cm as emu, kit.streaming(emu.port, joints, telemetry_hz=50.0) as bus:
+        assert bus.fast  # XL430/XM430 firmware 46 >= 45
+        for _ in range(30):
+            r = bus.cycle(np.zeros(3))
+            assert r.t_total_s < 0.010 or r.overrun
+        tele = bus.telemetry
     assert set(tele) == {"j1", "j2", "j3"}
     assert "current_a" in tele["j1"] and "current_a" in tele["j3"]
     assert "load_fraction" in tele["j2"] and "current_a" not in tele["j2"]
