@@ -158,5 +158,4 @@ def test_recover_unknown_joint_is_clear(kit):
     joints = kit.make_joints([1])
     emu_cm = kit.emulated(kit.specs_for(joints))
     with emu_cm as emu, kit.servo_bus(emu.port, joints) as bus:
-        with pytest.raises(HardwareError, match="no joint named 'knee'"):
-            bus.recover(["knee"])
+        pytest.raises(HardwareError, bus.recover, ["knee"]).match("no joint named 'knee'")
