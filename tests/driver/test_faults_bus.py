@@ -157,5 +157,6 @@ def test_overload_reported_by_joint_and_recovered_when_asked(kit):
 def test_recover_unknown_joint_is_clear(kit):
     joints = kit.make_joints([1])
     emu_cm = kit.emulated(kit.specs_for(joints))
-    with emu_cm as emu, kit.servo_bus(emu.port, joints) as bus:
-        pytest.raises(HardwareError, bus.recover, ["knee"]).match("no joint named 'knee'")
+    no_knee = pytest.raises(HardwareError, match="no joint named 'knee'")
+    with emu_cm as emu, kit.servo_bus(emu.port, joints) as bus, no_knee:
+        bus.recover(["knee"])
