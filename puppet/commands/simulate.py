@@ -131,7 +131,7 @@ def summary(sim: Simulation, traj: Trajectory, wall_s: float) -> str:
     free = int((~model.fixed).sum())
     kinds = ", ".join(f"{len(g)} {k}" for k, g in model.links.items() if len(g)) or "no links"
     steps = sim.steps
-    speed = f"{steps / wall_s:,.0f} steps/s" if wall_s > 0 else "-"
+    speed = f"{steps / wall_s:,.0f} steps/s with output" if wall_s > 0 else "-"
     e0, e1 = traj.total[0], traj.total[-1]
     lines = [
         f"model {model.name!r} ({model.origin}): {_count(free, 'mass', 'masses')}, "

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from sim.engine import Simulation
 from sim.model import Model, model_from_document
@@ -112,3 +114,32 @@ def test_exchange_energy_is_in_the_frames():
     traj = sim.run(2.0, 100.0)
     assert np.allclose(traj.total, 0.125, rtol=1e-9)
     assert np.allclose(traj.potential, 0.0)
+
+
+@settings(max_examples=25, deadline=None)
+@given(
+    m_a=st.floats(0.05, 20.0),
+    m_b=st.floats(0.05, 20.0),
+    v_a=st.tuples(*[st.floats(-2.0, 2.0)] * 3),
+    approach=st.tuples(st.floats(0.3, 2.0), st.floats(-0.02, 0.02), st.floats(-0.02, 0.02)),
+    transfer=st.sampled_from(["full", "normal"]),
+    axes=st.sampled_from(["x", "xy", "xyz"]),
+)
+def test_any_exchange_conserves_momentum_and_energy(m_a, m_b, v_a, approach, transfer, axes):
+    """Random masses, velocities, axes: the pair approaches, so Dr is crossed."""
+    doc = foot_and_medium(m_a, m_b, transfer)
+    doc["mass"][0]["velocity"] = list(v_a)
+    doc["mass"][1]["velocity"] = [a - r for a, r in zip(v_a, approach, strict=True)]
+    doc["mass"][1]["position"] = [0.2, 0.05, -0.03]
+    doc["link"][0]["axes"] = axes
+    model = build(doc)
+    sim = Simulation(model)
+    v0 = sim.velocities().copy()
+    sim.step(1000)
+    assert sim.exchanges_fired
+    v = sim.velocities()
+    scale = max(float(np.abs(model.mass[:, None] * v0).sum()), 1.0)
+    assert np.abs(model.mass @ v - model.mass @ v0).max() < 1e-12 * scale
+    e0 = 0.5 * np.einsum("n,nk,nk->", model.mass, v0, v0)
+    e1 = 0.5 * np.einsum("n,nk,nk->", model.mass, v, v)
+    assert abs(e1 - e0) <= 1e-10 * e0
