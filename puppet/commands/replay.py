@@ -15,6 +15,7 @@ from pathlib import Path
 
 import numpy as np
 
+from hardware.joints import RAD_PER_TICK
 from puppet.errors import PuppetError
 from puppet.runtime import outputs
 from puppet.runtime.performance import Performance, PerformanceConfig
@@ -26,7 +27,7 @@ from puppet.runtime.take import Take, TakeWriter, is_take, read_take
 NAME = "replay"
 HELP = "replay a take (or a `puppet simulate --out` trajectory) on the puppet"
 
-LIMIT_SLACK_RAD = 1e-6
+LIMIT_SLACK_RAD = RAD_PER_TICK + 1e-9  # goals are recorded as sent: whole ticks
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:

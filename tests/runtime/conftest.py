@@ -56,6 +56,7 @@ class Helpers:
     import each other under --import-mode=importlib)."""
 
     DANCE = DANCE
+    FAST_RAMPS = ("--ramp-speed", "3")  # shorter start/stop ramps where they are not tested
     DATA = DATA
     PUPPET_EXE = PUPPET_EXE
 

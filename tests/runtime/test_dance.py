@@ -14,7 +14,7 @@ from puppet.runtime.take import read_take
 
 def _dance(rt, emu, tmp_path: Path, *extra: str, duration: str = "3") -> tuple[int, Path, Path]:
     take, stats = tmp_path / "t.csv", tmp_path / "s.json"
-    argv = ["dance", rt.DANCE, "--port", emu.port, "--duration", duration]
+    argv = ["dance", rt.DANCE, "--port", emu.port, "--duration", duration, *rt.FAST_RAMPS]
     argv += ["--record", str(take), "--stats", str(stats), *extra]
     return main(argv), take, stats
 
@@ -83,7 +83,17 @@ def test_dry_run_without_port_and_animation(rt, tmp_path: Path, capsys) -> None:
     gif = tmp_path / "a.gif"
     stats = tmp_path / "s.json"
     code = main(
-        ["dance", rt.DANCE, "--duration", "1", "--stats", str(stats), "--animate", str(gif)]
+        [
+            "dance",
+            rt.DANCE,
+            "--duration",
+            "1",
+            "--stats",
+            str(stats),
+            "--animate",
+            str(gif),
+            *rt.FAST_RAMPS,
+        ]
     )
     assert code == 0
     d = json.loads(stats.read_text())

@@ -32,7 +32,7 @@ def _perform(rt, emu, calibrated, tmp_path, before=None, **config):
             joints,
             source,
             np.array([rest[n] for n in names]),
-            PerformanceConfig(rate_hz=100.0, **config),
+            PerformanceConfig(rate_hz=100.0, ramp_speed_rad_s=3.0, **config),
             take=take,
         )
         stats = perf.run()

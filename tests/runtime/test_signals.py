@@ -22,7 +22,17 @@ def _rows(path: Path) -> int:
 
 
 def _start(rt, emu, take: Path, env, *extra: str) -> subprocess.Popen:
-    argv = [*rt.PUPPET_EXE, "dance", rt.DANCE, "--port", emu.port, "--record", str(take), *extra]
+    argv = [
+        *rt.PUPPET_EXE,
+        "dance",
+        rt.DANCE,
+        "--port",
+        emu.port,
+        "--record",
+        str(take),
+        *rt.FAST_RAMPS,
+        *extra,
+    ]
     return subprocess.Popen(
         argv, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True
     )

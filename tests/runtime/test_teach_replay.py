@@ -38,7 +38,9 @@ def test_teach_records_scripted_hand_moves_and_replays_them(rt, emulator, table,
     assert np.ptp(take.goal[:, knee]) > 0.3  # the move is in the take, not just its end
     # Replay on an emulator we can inspect: the servos get the taught goals.
     out = tmp_path / "replayed.csv"
-    code = main(["replay", str(take_path), "--port", emulator.port, "--record", str(out)])
+    code = main(
+        ["replay", str(take_path), "--port", emulator.port, "--record", str(out), *rt.FAST_RAMPS]
+    )
     assert code == 0
     again = read_take(out)
     assert again.frames == take.frames
@@ -51,7 +53,17 @@ def test_replaying_a_dance_reproduces_its_goals_within_one_tick(rt, emulator, ta
     first = tmp_path / "dance.csv"
     assert (
         main(
-            ["dance", rt.DANCE, "--port", emulator.port, "--duration", "2", "--record", str(first)]
+            [
+                "dance",
+                rt.DANCE,
+                "--port",
+                emulator.port,
+                "--duration",
+                "2",
+                "--record",
+                str(first),
+                *rt.FAST_RAMPS,
+            ]
         )
         == 0
     )
@@ -60,6 +72,7 @@ def test_replaying_a_dance_reproduces_its_goals_within_one_tick(rt, emulator, ta
     code = main(
         [
             "replay",
+            *rt.FAST_RAMPS,
             str(first),
             "--port",
             emulator.port,
@@ -83,7 +96,17 @@ def test_replay_speed_and_loop(rt, emulator, table, tmp_path) -> None:
     first = tmp_path / "dance.csv"
     assert (
         main(
-            ["dance", rt.DANCE, "--port", emulator.port, "--duration", "1", "--record", str(first)]
+            [
+                "dance",
+                rt.DANCE,
+                "--port",
+                emulator.port,
+                "--duration",
+                "1",
+                "--record",
+                str(first),
+                *rt.FAST_RAMPS,
+            ]
         )
         == 0
     )
@@ -91,6 +114,7 @@ def test_replay_speed_and_loop(rt, emulator, table, tmp_path) -> None:
     code = main(
         [
             "replay",
+            *rt.FAST_RAMPS,
             str(first),
             "--port",
             emulator.port,
@@ -115,6 +139,6 @@ def test_replay_of_a_particle_trajectory_goes_through_the_ik(rt, tmp_path: Path,
         main(["simulate", str(rt.DATA / "sway.toml"), "--duration", "1", "--out", str(traj)]) == 0
     )
     stats = tmp_path / "s.json"
-    assert main(["replay", str(traj), "--stats", str(stats)]) == 0
+    assert main(["replay", str(traj), "--stats", str(stats), *rt.FAST_RAMPS]) == 0
     d = json.loads(stats.read_text())
     assert d["exit_reason"] == "completed" and d["frames"] >= 95
