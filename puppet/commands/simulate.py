@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import math
 import time
+from pathlib import Path
 
 import numpy as np
 
@@ -106,8 +107,12 @@ def run(args: argparse.Namespace) -> int:
 
 
 def _check_out(path: str) -> None:
+    """Refuse a bad --out before simulating, not after."""
     if not path.lower().endswith((".csv", ".npz")):
         raise ModelError(f"--out {path}: unknown trajectory suffix (use .csv or .npz)")
+    folder = Path(path).parent
+    if not folder.is_dir():
+        raise ModelError(f"--out {path}: folder {folder} does not exist")
 
 
 def _render(args: argparse.Namespace, trajectory: Trajectory) -> int:

@@ -101,6 +101,7 @@ def test_the_good_file_runs(write_model, cli):
         (["--rate", "300"], ["--rate 300 Hz", "whole number"]),
         (["--rate", "5000"], ["faster than"]),
         (["--out", "x.txt"], ["suffix"]),
+        (["--out", "no/such/folder/x.csv"], ["does not exist"]),
         (["--tempo", "120"], ["--tempo needs", "[model] tempo"]),
         (["--quality", "soft"], ["--quality needs a built-in verb"]),
         (["--duration", "-1"], ["--duration"]),
