@@ -11,7 +11,13 @@ import argparse
 
 from puppet.runtime import outputs
 from puppet.runtime.performance import Performance, PerformanceConfig
-from puppet.runtime.rig import add_bus_arguments, add_output_arguments, check_rate, open_rig
+from puppet.runtime.rig import (
+    add_bus_arguments,
+    add_output_arguments,
+    check_ramp_speed,
+    check_rate,
+    open_rig,
+)
 from puppet.runtime.sources import LiveSimulationSource
 from puppet.runtime.status import StatusLine
 from puppet.runtime.take import TakeWriter
@@ -67,6 +73,7 @@ def run(args: argparse.Namespace) -> int:
 
         recorder = Recorder()
     with open_rig(args.port, args.baud, args.puppet, args.calibration, rate) as rig:
+        check_ramp_speed(args.ramp_speed, rig.joints)
         mapper = IKMapper(rig.description)
         source = LiveSimulationSource(Simulation(model), mapper, rig.joint_names, rate, info)
         take = None

@@ -19,7 +19,13 @@ from hardware.joints import RAD_PER_TICK
 from puppet.errors import PuppetError
 from puppet.runtime import outputs
 from puppet.runtime.performance import Performance, PerformanceConfig
-from puppet.runtime.rig import add_bus_arguments, add_output_arguments, check_rate, open_rig
+from puppet.runtime.rig import (
+    add_bus_arguments,
+    add_output_arguments,
+    check_ramp_speed,
+    check_rate,
+    open_rig,
+)
 from puppet.runtime.sources import ArraySource
 from puppet.runtime.status import StatusLine
 from puppet.runtime.take import Take, TakeWriter, is_take, read_take
@@ -115,6 +121,7 @@ def run(args: argparse.Namespace) -> int:
     outputs.check_output_paths(args)
     take = read_take(path) if is_take(path) else None
     with open_rig(args.port, args.baud, args.puppet, args.calibration, rate) as rig:
+        check_ramp_speed(args.ramp_speed, rig.joints)
         if take is not None:
             for w in validate_take(take, rig):
                 print(f"puppet replay: warning: {w}", file=sys.stderr)

@@ -16,7 +16,7 @@ import math
 import numpy as np
 
 PEAK_OVER_MEAN = 15.0 / 8.0
-DEFAULT_RAMP_SPEED_RAD_S = 1.0
+DEFAULT_RAMP_SPEED_RAD_S = 1.5
 
 
 def min_jerk(u: np.ndarray) -> np.ndarray:

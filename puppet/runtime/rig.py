@@ -20,6 +20,7 @@ import numpy as np
 
 from hardware.joints import JointServo
 from puppet.errors import PuppetError
+from puppet.runtime.ramp import DEFAULT_RAMP_SPEED_RAD_S
 
 DEFAULT_BAUD = 1_000_000
 DEFAULT_RATE_HZ = 100.0
@@ -62,8 +63,8 @@ def add_output_arguments(parser: argparse.ArgumentParser, hold: bool = True) -> 
             "--ramp-speed",
             metavar="RAD_S",
             type=float,
-            default=1.0,
-            help="peak joint speed of the start and stop ramps (1.0 rad/s)",
+            default=DEFAULT_RAMP_SPEED_RAD_S,
+            help=f"peak joint speed of the start and stop ramps ({DEFAULT_RAMP_SPEED_RAD_S} rad/s)",
         )
 
 
@@ -71,6 +72,18 @@ def check_rate(rate_hz: float) -> float:
     if not (rate_hz > 0 and rate_hz <= 2000):
         raise PuppetError(f"--rate {rate_hz:g}: must be between 0 and 2000 Hz")
     return float(rate_hz)
+
+
+def check_ramp_speed(speed_rad_s: float, joints: list[JointServo]) -> float:
+    """The ramp's peak speed must be positive and within every joint's speed limit, or the
+    driver's step limit would cut the ramp (and the ramp would no longer be smooth)."""
+    limit = min(j.max_speed_rad_s for j in joints)
+    if not (speed_rad_s > 0 and speed_rad_s <= limit):
+        raise PuppetError(
+            f"--ramp-speed {speed_rad_s:g}: must be above 0 and at most {limit:g} rad/s "
+            "(the slowest joint's max_speed_rad_s in the calibration)"
+        )
+    return float(speed_rad_s)
 
 
 def file_checksum(path: str | Path) -> str:
