@@ -75,6 +75,7 @@ class EmulatedBus:
         self._lock = threading.Lock()
         self.port = ""
         self.pid = 0
+        self.returncode: int | None = None  # the emulator's exit status once closed
 
     # --- lifecycle ---------------------------------------------------------------------------
     def start(self) -> EmulatedBus:
@@ -119,6 +120,7 @@ class EmulatedBus:
                 self._proc.kill()
                 self._proc.wait()
             _LIVE.discard(self._proc.pid)
+            self.returncode = self._proc.returncode
             self._proc = None
 
     def __enter__(self) -> EmulatedBus:

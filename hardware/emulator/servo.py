@@ -225,7 +225,8 @@ class Servo:
                 touched.append(reg)
                 a = reg.end
             else:
-                result = (0, tuple(touched))
+                # Only reserved bytes: nothing there to write (as for a missing register).
+                result = (0, tuple(touched)) if touched else (ErrorNumber.ACCESS, ())
         _SPANS[key] = result
         return result
 

@@ -1,0 +1,231 @@
+"""The servo model through the wire: motion profile timing, limits, frames, hand moves,
+Bus Watchdog, velocity mode and the telemetry registers."""
+
+from __future__ import annotations
+
+import time
+
+import pytest
+from dynamixel_sdk import COMM_SUCCESS
+
+from hardware.emulator import EmulatedBus, ServoSpec
+from hardware.emulator.motion import Profile, plan, trapezoid_time
+from hardware.emulator.servo import ACCEL_UNIT, VELOCITY_UNIT
+from hardware.errors import HardwareError
+from hardware.protocol import ErrorNumber
+
+STEP_S = 0.005  # the emulator's tick; motion is also advanced on every packet
+SLACK_S = 0.03  # tick + horn lag + scheduling on a loaded machine
+
+
+def s32(v: int) -> int:
+    return v - (1 << 32) if v & 0x80000000 else v
+
+
+@pytest.fixture(scope="module")
+def bus():
+    specs = [ServoSpec(i) for i in (1, 2, 3, 4)]
+    specs += [ServoSpec(5, "XL430-W250"), ServoSpec(6, "XM430-W350")]
+    with EmulatedBus(specs) as b:
+        yield b
+
+
+@pytest.fixture
+def c(bus, connect):
+    return connect(bus)
+
+
+def position(c, sid: int) -> int:
+    value, result, error = c.ph.read4ByteTxRx(c.port, sid, 132)
+    assert (result, error) == (COMM_SUCCESS, 0)
+    return s32(value)
+
+
+def test_move_takes_the_time_the_profile_predicts(bus, c, until):
+    wait_until = until
+    bus.write(1, "profile_velocity", 200)
+    bus.write(1, "profile_acceleration", 50)
+    assert c.ph.write1ByteTxRx(c.port, 1, 64, 1) == (COMM_SUCCESS, 0)
+    start = position(c, 1)
+    goal = start + 1024
+    vmax, amax = 200 * VELOCITY_UNIT, 50 * ACCEL_UNIT
+    predicted = trapezoid_time(1024, vmax, amax)
+    assert c.ph.write4ByteTxRx(c.port, 1, 116, goal) == (COMM_SUCCESS, 0)
+    t_goal = bus.history(1, "goal_position")[-1][0]  # emulator clock = our monotonic clock
+    profile = Profile(plan(t_goal, start, 0.0, goal, vmax, amax), goal, 3)
+    checked_mid = False
+    moving_seen = False
+    before_prev = t_goal
+    while True:
+        before = time.monotonic()
+        p = position(c, 1)
+        after = time.monotonic()
+        assert after - t_goal < predicted + 2.0, "never arrived"
+        if p == goal:
+            break
+        # Mid-move the position lies on the planned trajectory (lag: a few ticks).
+        lo = profile.at(before)[0] - vmax * 0.003 - 2
+        hi = profile.at(after)[0] + 2
+        assert lo <= p <= hi
+        if after - t_goal > predicted / 3 and not checked_mid:
+            checked_mid = True
+            assert c.ph.read1ByteTxRx(c.port, 1, 122)[0] == 1  # Moving
+            status = c.ph.read1ByteTxRx(c.port, 1, 123)[0]
+            assert status & 0b10 and status >> 4 == 3  # profile ongoing, trapezoid
+            vel = s32(c.ph.read4ByteTxRx(c.port, 1, 128)[0])
+            assert 0 < vel <= 201
+            moving_seen = True
+        before_prev = before
+        time.sleep(0.01)
+    arrived_after, arrived_before = before_prev - t_goal, after - t_goal
+    assert arrived_after - SLACK_S <= predicted <= arrived_before + SLACK_S
+    assert checked_mid and moving_seen
+
+    def settled() -> bool:  # in position, profile done (the last tick rounds early)
+        status = c.ph.read1ByteTxRx(c.port, 1, 123)[0]
+        return bool(status & 0b1) and not status & 0b10
+
+    assert wait_until(settled, SLACK_S + 0.5)
+    assert c.ph.read1ByteTxRx(c.port, 1, 122)[0] == 0
+
+
+def test_time_based_profile_arrives_on_time(bus, c):
+    bus.write(1, "torque_enable", 0)
+    bus.write(1, "drive_mode", 4)  # bit 2: Profile Velocity/Acceleration are times (ms)
+    bus.write(1, "profile_velocity", 400)
+    bus.write(1, "profile_acceleration", 100)
+    assert c.ph.write1ByteTxRx(c.port, 1, 64, 1) == (COMM_SUCCESS, 0)
+    goal = position(c, 1) + 300
+    assert c.ph.write4ByteTxRx(c.port, 1, 116, goal)[1] == 0
+    t_goal = bus.history(1, "goal_position")[-1][0]
+    time.sleep(0.2)
+    assert position(c, 1) != goal
+    deadline = time.monotonic() + 3
+    while position(c, 1) != goal and time.monotonic() < deadline:
+        time.sleep(0.005)
+    assert time.monotonic() - t_goal >= 0.4 - SLACK_S
+    assert position(c, 1) == goal
+    bus.write(1, "torque_enable", 0)
+    bus.write(1, "drive_mode", 0)
+
+
+def test_position_limits_clamp_goals(bus, c, until):
+    bus.write(2, "torque_enable", 0)
+    bus.write(2, "min_position_limit", 1000)
+    bus.write(2, "max_position_limit", 3000)
+    bus.move_by_hand(2, 2000)
+    assert c.ph.write1ByteTxRx(c.port, 2, 64, 1) == (COMM_SUCCESS, 0)
+    assert c.ph.write4ByteTxRx(c.port, 2, 116, 3500) == (COMM_SUCCESS, 0)  # accepted...
+    assert until(lambda: position(c, 2) == 3000, 3.0)  # ... and clamped to the limit
+    time.sleep(0.05)
+    assert position(c, 2) == 3000
+    assert c.ph.write4ByteTxRx(c.port, 2, 116, 200) == (COMM_SUCCESS, 0)
+    assert until(lambda: position(c, 2) == 1000, 3.0)
+    assert c.ph.write4ByteTxRx(c.port, 2, 116, 4096)[1] == ErrorNumber.DATA_RANGE
+
+
+def test_drive_mode_reverse_and_homing_offset_in_present_position(bus, c, until):
+    bus.write(3, "torque_enable", 0)
+    bus.move_by_hand(3, 1000)  # raw encoder ticks
+    assert position(c, 3) == 1000
+    assert c.ph.write4ByteTxRx(c.port, 3, 20, 500) == (COMM_SUCCESS, 0)
+    assert position(c, 3) == 1500
+    assert c.ph.write1ByteTxRx(c.port, 3, 10, 1) == (COMM_SUCCESS, 0)  # reverse
+    assert position(c, 3) == -1000 + 500
+    # Torque on in position mode folds into one turn: (-1000 mod 4096) + 500.
+    assert c.ph.write1ByteTxRx(c.port, 3, 64, 1) == (COMM_SUCCESS, 0)
+    assert position(c, 3) == 3096 + 500
+    assert bus.read(3, "goal_position") == 3596  # torque on holds where it is
+    assert c.ph.write4ByteTxRx(c.port, 3, 116, 3700) == (COMM_SUCCESS, 0)
+    assert until(lambda: position(c, 3) == 3700, 3.0)
+    # Torque off again: the horn's raw angle went *down* by 104 (reverse).
+    assert c.ph.write1ByteTxRx(c.port, 3, 64, 0) == (COMM_SUCCESS, 0)
+    bus.write(3, "drive_mode", 0)
+    bus.write(3, "homing_offset", 0)
+    assert position(c, 3) == -3200  # raw = -(3700 - 500)
+    bus.move_by_hand(3, 600, present=True)  # the Present Position frame
+    assert position(c, 3) == 600
+
+
+def test_hand_moves_are_scripted_and_need_torque_off(bus, c):
+    bus.write(4, "torque_enable", 0)
+    bus.move_by_hand(4, 0)
+    t0 = time.monotonic()
+    bus.script_hand_moves(4, [(0.2, 1000), (0.4, 2000)])
+    seen = []
+    while time.monotonic() - t0 < 0.6:
+        seen.append((time.monotonic() - t0, position(c, 4)))
+        time.sleep(0.02)
+    values = [p for _, p in seen]
+    assert values == sorted(values)  # monotonic, interpolated
+    assert values[-1] == 2000
+    mids = [p for t, p in seen if 0.25 < t < 0.35]
+    assert mids and all(1000 < p < 2000 for p in mids)
+    assert c.ph.write1ByteTxRx(c.port, 4, 64, 1) == (COMM_SUCCESS, 0)
+    with pytest.raises(HardwareError, match="torque on"):
+        bus.move_by_hand(4, 100)
+    assert bus.read(4, "goal_position") == 2000
+
+
+def test_watchdog_stops_and_locks_goal_writes_until_cleared(bus, c, until):
+    sid = 6
+    bus.write(sid, "torque_enable", 0)
+    bus.move_by_hand(sid, 0)
+    bus.write(sid, "profile_velocity", 20)  # slow: still moving when the watchdog bites
+    assert c.ph.write1ByteTxRx(c.port, sid, 64, 1) == (COMM_SUCCESS, 0)
+    assert c.ph.write1ByteTxRx(c.port, sid, 98, 5) == (COMM_SUCCESS, 0)  # 5 x 20 ms
+    assert c.ph.write4ByteTxRx(c.port, sid, 116, 4000) == (COMM_SUCCESS, 0)
+    for _ in range(8):  # traffic keeps it fed
+        assert c.ph.read1ByteTxRx(c.port, sid, 98)[0] == 5
+        time.sleep(0.03)
+    time.sleep(0.4)  # silence
+    assert c.ph.read1ByteTxRx(c.port, sid, 98)[0] == 0xFF
+    stopped = position(c, sid)
+    assert 0 < stopped < 4000
+    time.sleep(0.1)
+    assert position(c, sid) == stopped  # it holds
+    assert c.ph.write4ByteTxRx(c.port, sid, 116, 100)[1] == ErrorNumber.DATA_RANGE
+    assert c.ph.write1ByteTxRx(c.port, sid, 98, 5)[1] == ErrorNumber.DATA_RANGE  # 0 first
+    assert c.ph.write1ByteTxRx(c.port, sid, 98, 0) == (COMM_SUCCESS, 0)
+    assert c.ph.write4ByteTxRx(c.port, sid, 116, 100) == (COMM_SUCCESS, 0)
+    assert until(lambda: position(c, sid) < stopped, 2.0)
+    assert bus.read(sid, "torque_enable") == 1  # unverified on hardware: torque stays on
+
+
+def test_watchdog_counts_only_with_torque_on(bus, c):
+    sid = 6
+    bus.write(sid, "torque_enable", 0)
+    assert c.ph.write1ByteTxRx(c.port, sid, 98, 2) == (COMM_SUCCESS, 0)
+    time.sleep(0.2)
+    assert c.ph.read1ByteTxRx(c.port, sid, 98)[0] == 2
+    assert c.ph.write1ByteTxRx(c.port, sid, 98, 0) == (COMM_SUCCESS, 0)
+
+
+def test_torque_on_holds_present_position(bus, c):
+    bus.write(4, "torque_enable", 0)
+    bus.move_by_hand(4, 1234)
+    assert c.ph.write1ByteTxRx(c.port, 4, 64, 1) == (COMM_SUCCESS, 0)
+    assert s32(c.ph.read4ByteTxRx(c.port, 4, 116)[0]) == 1234
+    time.sleep(0.05)
+    assert position(c, 4) == 1234
+
+
+def test_velocity_mode_and_telemetry(bus, c, until):
+    sid = 5  # XL430: Present Load at 126, 12 V class
+    bus.write(sid, "torque_enable", 0)
+    assert c.ph.write1ByteTxRx(c.port, sid, 11, 1) == (COMM_SUCCESS, 0)
+    assert c.ph.write1ByteTxRx(c.port, sid, 64, 1) == (COMM_SUCCESS, 0)
+    start = position(c, sid)
+    assert c.ph.write4ByteTxRx(c.port, sid, 104, 100) == (COMM_SUCCESS, 0)
+    assert until(lambda: s32(c.ph.read4ByteTxRx(c.port, sid, 128)[0]) == 100, 2.0)
+    time.sleep(0.1)
+    assert position(c, sid) > start + 100 * VELOCITY_UNIT * 0.05
+    load = c.ph.read2ByteTxRx(c.port, sid, 126)[0]
+    assert 0 < load < 1000
+    assert c.ph.read2ByteTxRx(c.port, sid, 144)[0] == 111  # 11.1 V
+    assert 20 <= c.ph.read1ByteTxRx(c.port, sid, 146)[0] <= 40  # deg C
+    assert c.ph.write4ByteTxRx(c.port, sid, 104, 0) == (COMM_SUCCESS, 0)
+    assert c.ph.write1ByteTxRx(c.port, sid, 64, 0) == (COMM_SUCCESS, 0)
+    assert c.ph.read2ByteTxRx(c.port, 1, 144)[0] == 50  # XL330: 5.0 V
+    assert c.ph.write2ByteTxRx(c.port, sid, 102, 0)[1] == ErrorNumber.ACCESS  # no register
+    assert c.ph.write4ByteTxRx(c.port, sid, 102, 0)[1] == ErrorNumber.DATA_LENGTH  # half of 104
