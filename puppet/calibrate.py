@@ -196,8 +196,8 @@ _HINTS = {
     ("leg", 2): "swing the leg backwards",
     ("leg", 3): "bend the knee (foot goes back)",
     ("leg", 4): "point the toes down",
-    ("arm", 0): "swing the arm backwards",
-    ("arm", 1): "swing the arm sideways to the {side}",
+    ("arm", 0): "swing the arm sideways to the {side}",
+    ("arm", 1): "swing the arm backwards",
     ("arm", 2): "bend the elbow (hand comes forward)",
 }
 

@@ -9,8 +9,10 @@ analytic per kind:
 
 - ``leg``: hip yaw (z), hip roll (x), hip pitch (y), knee (y), ankle (y), following the
   landmarks hip, knee, foot; segments hip offset, thigh, shin, foot.
-- ``arm``: shoulder pitch (y), shoulder roll (x), elbow (y), following shoulder, elbow,
-  hand; segments torso, shoulder offset, upper arm, forearm.
+- ``arm``: shoulder roll (x), shoulder pitch (y), elbow (y), following shoulder, elbow,
+  hand; segments torso, shoulder offset, upper arm, forearm. Roll comes first so that the
+  dance verbs' sideways arm raises (develop) pass above the horizontal without a gimbal
+  flip; the singular direction is the arm pointing straight forward.
 
 An axis may carry a sign ("-y") so that positive angles mean what the builder wants
 (e.g. elbow flexion); the kinematics multiply by it.
@@ -49,7 +51,7 @@ LANDMARKS = (
 # Per limb kind: the axis line of each joint in chain order, and the segment roles.
 KINDS: dict[str, dict[str, tuple[str, ...]]] = {
     "leg": {"axes": ("z", "x", "y", "y", "y"), "segments": ("root", "upper", "lower", "end")},
-    "arm": {"axes": ("y", "x", "y"), "segments": ("base", "root", "upper", "lower")},
+    "arm": {"axes": ("x", "y", "y"), "segments": ("base", "root", "upper", "lower")},
 }
 AXES = {"x": 0, "y": 1, "z": 2}
 SIDES = {"left": 1.0, "right": -1.0}

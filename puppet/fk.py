@@ -11,7 +11,7 @@ Rotation conventions (see docs/puppet-format.md): a joint turns its child segmen
 - leg:  R = Rz(yaw) Rx(roll) Ry(pitch); knee at hip + R (0, 0, -thigh);
         R2 = R Ry(knee); ankle ("foot") at knee + R2 (0, 0, -shin);
         R3 = R2 Ry(ankle); toe at ankle + R3 (foot, 0, 0).
-- arm:  R = Ry(pitch) Rx(roll); elbow at shoulder + R (0, 0, -upper_arm);
+- arm:  R = Rx(roll) Ry(pitch); elbow at shoulder + R (0, 0, -upper_arm);
         R2 = R Ry(elbow); hand at elbow + R2 (0, 0, -forearm).
 """
 
@@ -89,7 +89,7 @@ def fk(description: Description, angles: np.ndarray) -> dict[str, np.ndarray]:
             ends = (root.copy(), knee, ankle)
             points["toe" + side_suffix(limb)] = toe
         else:
-            r1 = rotation("y", a(j[0])) @ rotation("x", a(j[1]))
+            r1 = rotation("x", a(j[0])) @ rotation("y", a(j[1]))
             elbow = root + _apply(r1, (0.0, 0.0, -lengths["upper"]))
             r2 = r1 @ rotation("y", a(j[2]))
             hand = elbow + _apply(r2, (0.0, 0.0, -lengths["lower"]))

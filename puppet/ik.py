@@ -17,7 +17,7 @@ Two steps, both vectorised over frames (the live loop runs the same code on one 
      perpendicular to hip->foot); that plane's normal gives hip yaw and roll; the hip-foot
      distance gives the knee angle (law of cosines); the direction to the foot in the plane
      gives hip pitch; the ankle keeps the foot's pitch what it is at rest (level).
-   - arm: the direction shoulder->elbow gives shoulder pitch and roll; the shoulder-hand
+   - arm: the direction shoulder->elbow gives shoulder roll and pitch; the shoulder-hand
      distance gives the elbow angle.
    Every clamp (a joint limit, or a target out of reach) is counted per joint.
 
@@ -108,7 +108,14 @@ class _LimbGroup:
         self.sign_k = [self.sign[:, k].copy() for k in range(self.sign.shape[1])]
         self.lo_k = [self.lo[:, k].copy() for k in range(self.lo.shape[1])]
         self.hi_k = [self.hi[:, k].copy() for k in range(self.hi.shape[1])]
-        self.fixed_side = self.bend_lo > 0
+        self.fixed_side = same_side  # a one-sided bend range: the hand's side is moot
+        # Joints solved from a direction (atan2), wrapped around the middle of their
+        # unreachable arc; the bend joint comes from a distance and the ankle from a sum.
+        self.wrapped = (0, 1, 2) if self.kind == "leg" else (0, 1)
+        self.cut_k = [
+            (self.hi[:, k] + self.lo[:, k]) / 2.0 + np.pi - 2.0 * np.pi
+            for k in range(self.lo.shape[1])
+        ]
         self.rest_mid = np.array([rest_points[limb.landmarks[1]] for limb in limbs]) - self.root
         self.rest_end = np.array([rest_points[limb.landmarks[2]] for limb in limbs]) - self.root
         # The foot's pitch at rest (yaw and roll do not tilt the foot line): the ankle keeps it.
@@ -118,8 +125,13 @@ class _LimbGroup:
 
     def _limit(self, internal: np.ndarray, k: int, raw: np.ndarray, out: np.ndarray) -> np.ndarray:
         """Joint k's angle from its internal value, clipped to its limits (clamps are found
-        afterwards by comparing ``out`` with ``raw``)."""
-        a = raw[..., k] = self.sign_k[k] * internal
+        afterwards by comparing ``out`` with ``raw``). Angles are first wrapped so that the
+        cut of the circle lies in the middle of the unreachable arc: a target that leaves the
+        range is held at the nearer limit, not thrown to the other one."""
+        a = self.sign_k[k] * internal
+        if k in self.wrapped:
+            a = (a - self.cut_k[k]) % (2.0 * np.pi) + self.cut_k[k]
+        raw[..., k] = a
         out[..., k] = _clip(a, self.lo_k[k], self.hi_k[k])
         return out[..., k]
 
@@ -131,18 +143,22 @@ class _LimbGroup:
         dd = np.maximum(_dot(d, d), _EPS)
         # Bend plane: the knee's offset from the hip-foot line, else the default forward
         # (and straight up if the foot lies along the default forward), blended continuously.
-        f0 = None
-        if not has_knee.all():
-            f0 = self._default_plane(forward, d, dd)
-            f = f0
+        f0 = self._default_plane(forward, d, dd)
+        f = f0
         if has_knee.any():
             fk_ = _perp(knee, d, dd)
+            # The puppet's knee bends forward only (|hip yaw| < 90 degrees: the plane normal
+            # keeps pointing left): a model knee behind the hip-foot line is mirrored in front
+            # of it, which stays continuous as the knee circles the line. "In front" is along
+            # d x y, the sagittal forward perpendicular to the hip-foot line.
+            ahead_dir = np.stack((-d[..., 2], np.zeros_like(d[..., 0]), d[..., 0]), axis=-1)
+            ahead_dir = ahead_dir / np.maximum(_norm(ahead_dir), _EPS)[..., None]
+            ahead = _dot(fk_, ahead_dir)
+            fk_ = fk_ - (2.0 * np.minimum(ahead, 0.0))[..., None] * ahead_dir
             fkn = _norm(fk_)
             if fkn.min() < PLANE_TOL:
-                if f0 is None:
-                    f0 = self._default_plane(forward, d, dd)
                 fk_ = fk_ + f0 * np.maximum(PLANE_TOL - fkn, 0.0)[..., None]
-            f = fk_ if f0 is None else np.where(has_knee[:, None], fk_, f0)
+            f = fk_ if has_knee.all() else np.where(has_knee[:, None], fk_, f0)
         # The plane's normal (f x d) is the pitch axis after yaw and roll: Rz(yaw) Rx(roll) y.
         nx = f[..., 1] * d[..., 2] - f[..., 2] * d[..., 1]
         ny = f[..., 2] * d[..., 0] - f[..., 0] * d[..., 2]
@@ -157,7 +173,7 @@ class _LimbGroup:
         )
         knee_i = self.bend_sign * bend
         beta = np.arctan2(self.lower * np.sin(knee_i), self.upper + self.lower * np.cos(knee_i))
-        pitch_i = (np.arctan2(-x, -z) - beta + np.pi) % (2 * np.pi) - np.pi
+        pitch_i = np.arctan2(-x, -z) - beta
         pitch = self._limit(pitch_i, 2, raw, out)
         knee_a = self._limit(knee_i, 3, raw, out)
         ankle_i = self.rest_foot_pitch - self.sign_k[2] * pitch - self.sign_k[3] * knee_a
@@ -182,18 +198,19 @@ class _LimbGroup:
         raw = np.empty((*elbow.shape[:2], 3))
         out = np.empty_like(raw)
         ex, ey, ez = elbow[..., 0], elbow[..., 1], elbow[..., 2]
-        # Upper arm along Ry(pitch) Rx(roll) (0, 0, -1) = (-sin p cos r, sin r, -cos p cos r).
-        p = self.sign_k[0] * self._limit(np.arctan2(-ex, -ez), 0, raw, out)
-        r = self.sign_k[1] * self._limit(np.arctan2(ey, np.hypot(ex, ez)), 1, raw, out)
+        # Upper arm along Rx(roll) Ry(pitch) (0, 0, -1) = (-sin p, sin r cos p, -cos r cos p).
+        r = self.sign_k[0] * self._limit(np.arctan2(ey, -ez), 0, raw, out)
+        p = self.sign_k[1] * self._limit(np.arctan2(-ex, np.hypot(ey, ez)), 1, raw, out)
         bend, reach = _bend_from_distance(
             _norm(hand), self.upper, self.lower, self.bend_lo, self.bend_hi
         )
-        # Which side of the upper arm the hand lies on in the elbow's plane: the forearm
-        # turns by -bend about the elbow axis to reach forward of the upper arm.
-        cp, sp, ucr = np.cos(p), np.sin(p), self.upper * np.cos(r)
-        wx = hand[..., 0] + ucr * sp
-        wz = hand[..., 2] + ucr * cp
-        side = np.where(wx * cp - wz * sp >= 0.0, -1.0, 1.0)
+        # Which side of the upper arm the hand lies on in the elbow's plane (matters only
+        # for an elbow that bends both ways): the forearm turns by -bend about the elbow
+        # axis to reach forward of the upper arm, whose forward is Rx(r) Ry(p) x.
+        cp, sp, cr, sr = np.cos(p), np.sin(p), np.cos(r), np.sin(r)
+        w = hand - self.upper[:, None] * np.stack((-sp, sr * cp, -cr * cp), axis=-1)
+        ahead = w[..., 0] * cp + (w[..., 1] * sr - w[..., 2] * cr) * sp
+        side = np.where(ahead >= 0.0, -1.0, 1.0)
         side = np.where(self.fixed_side | (bend < 1e-9), self.bend_sign, side)
         self._limit(side * bend, 2, raw, out)
         clamped = np.abs(out - raw) > 1e-12
@@ -210,6 +227,10 @@ def _pelvis_frames(marks: Mapping[str, np.ndarray], n_frames: int):
         origin = marks["pelvis"]
     elif "hip_l" in marks and "hip_r" in marks:
         origin = 0.5 * (marks["hip_l"] + marks["hip_r"])
+    elif "foot_l" in marks and "foot_r" in marks:
+        # No pelvis or hips: the body is taken to travel over its feet (horizontally), so a
+        # walk that moves away shows as legs alternating around the stand.
+        origin = 0.5 * (marks["foot_l"] + marks["foot_r"]) * np.array([1.0, 1.0, 0.0])
     else:
         origin = np.zeros((n_frames, 3))
     if "hip_l" in marks and "hip_r" in marks:
