@@ -189,8 +189,9 @@ def bench(model: Model, numpy_steps: int, python_steps: int, repeats: int) -> No
     links = model.n_links
     sim = Simulation(model)
     loop = PythonLoop(model)
-    sim.step(python_steps)
-    loop.step(python_steps)
+    check = min(python_steps, 1000)  # longer runs of chaotic networks amplify rounding
+    sim.step(check)
+    loop.step(check)
     error = float(np.abs(sim._x - np.array(loop.x)).max())
     fast = measure(sim.step, numpy_steps, repeats)
     slow = measure(loop.step, python_steps, repeats)
@@ -199,7 +200,10 @@ def bench(model: Model, numpy_steps: int, python_steps: int, repeats: int) -> No
     )
     print(f"  numpy engine : {fast:12,.0f} steps/s  {fast * links:14,.0f} link updates/s")
     print(f"  python loop  : {slow:12,.0f} steps/s  {slow * links:14,.0f} link updates/s")
-    print(f"  ratio numpy/python: {fast / slow:.1f}x   (positions agree to {error:.1e} m)")
+    print(
+        f"  ratio numpy/python: {fast / slow:.1f}x   "
+        f"(positions agree to {error:.1e} m after {check} steps)"
+    )
 
 
 def main() -> None:
