@@ -113,8 +113,13 @@ class Simulation:
 
     @property
     def exchanges_fired(self) -> list[tuple[float, int, str]]:
-        """(t, exchange link index, "repulsive" | "attractive") for every exchange so far."""
+        """(t, exchange link index, "repulsive" | "attractive"), the latest 10 000 exchanges."""
         return [] if self._exchanges is None else list(self._exchanges.fired)
+
+    @property
+    def exchange_count(self) -> int:
+        """How many momentum exchanges fired since the start (the list above keeps 10 000)."""
+        return 0 if self._exchanges is None else self._exchanges.count
 
     def _accumulate(self) -> None:
         acc = self._acc

@@ -146,8 +146,8 @@ def summary(sim: Simulation, traj: Trajectory, wall_s: float) -> str:
         f"energy J: start {e0:.6g}, end {e1:.6g}, min {traj.total.min():.6g}, "
         f"max {traj.total.max():.6g}",
     ]
-    if sim.exchanges_fired:
-        lines.append(f"momentum exchanges: {len(sim.exchanges_fired)}")
+    if sim.exchange_count:
+        lines.append(f"momentum exchanges: {sim.exchange_count}")
     shown = traj.landmarks or {n: n for n in model.names[:6]}
     label = "landmark" if traj.landmarks else "particle"
     for lm, particle in shown.items():

@@ -64,7 +64,7 @@ def test_equal_masses_hand_over_the_whole_velocity_at_dr_and_da_once_per_crossin
     times = np.array([t for t, _, _ in fired])
     assert times[0] == pytest.approx(0.2, abs=2e-3)
     assert np.allclose(np.diff(times), 0.4, atol=3e-3)
-    assert len(fired) == 6  # 2.5 s: crossings at 0.2, 0.6, ..., 2.2 s
+    assert len(fired) == sim.exchange_count == 6  # 2.5 s: crossings at 0.2, 0.6, ..., 2.2 s
     handovers = np.flatnonzero(np.diff(foot > 0.25))
     assert len(handovers) == len(fired)
 
