@@ -99,11 +99,16 @@ def links_of(trajectory: Trajectory) -> list[tuple[int, int]]:
     return sorted(set(pairs))
 
 
-def _shown(trajectory: Trajectory) -> dict[str, int]:
-    """Landmark (or, without landmarks, particle) label -> particle index, moving ones."""
-    if trajectory.landmarks:
-        return {lm: trajectory.index(p) for lm, p in trajectory.landmarks.items()}
-    return {n: k for k, n in enumerate(trajectory.names[:8])}
+def _shown(trajectory: Trajectory, limit: int = 10) -> dict[str, int]:
+    """Label -> particle index for every particle that moves (landmark names where the
+    particle is one), so imaginary media show up beside the feet they drive."""
+    names = {p: lm for lm, p in trajectory.landmarks.items()}
+    moving = np.ptp(trajectory.positions, axis=0).max(axis=1) > 1e-9
+    shown = {}
+    for k, name in enumerate(trajectory.names):
+        if moving[k] or name in names:
+            shown[names.get(name, name)] = k
+    return dict(list(shown.items())[:limit])
 
 
 # ----------------------------------------------------------------------------- plot

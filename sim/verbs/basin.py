@@ -24,6 +24,7 @@ SWAY_SHAPES = {0: "circle", 1: "eight", 2: "U"}
 # The stationary "cup" orbit of the 2:1 swinging spring: forward offset B = C * A^2 / L at
 # the lateral extremes (found numerically for this model; a U that keeps its shape).
 U_CUP = 1.875
+U_STIFFENING = 2.04  # relative frequency rise of that orbit per (amplitude / reach)^2
 
 
 def build_sway(v: dict[str, float]) -> dict[str, Any]:
@@ -46,6 +47,8 @@ def build_sway(v: dict[str, float]) -> dict[str, Any]:
     # the lateral mode: a mass m on the lateral stiffness F / reach (damped only if circle:
     # a rest-length spring's damper acts along the link, i.e. forward-back)
     carried = m + v["load_mass"] * q.mass_factor(v)
+    if shape == 2:  # the cup orbit runs faster with amplitude: its measured backbone
+        w /= 1.0 + U_STIFFENING * (amp / reach) ** 2
     k_lat = tempo.stiffness(carried, w, DT, z if shape == 0 else 0.0)
     k = k_lat / (1.0 - ratio)
     pull = k * reach * (1.0 - ratio)
@@ -206,6 +209,7 @@ SQUAT = Verb(
 
 DEVELOP_STYLES = {0: "fluid", 1: "jerky"}
 # per style: (hand kg, finger kg, forearm N/m, hand link N/m, damping N s/m per link)
+_DEVELOP_FOLLOW = {0: 0.68, 1: 0.95}
 _DEVELOP_CHAIN = {0: (0.6, 0.3, 150.0, 40.0, 3.0), 1: (0.25, 0.05, 3000.0, 1500.0, 0.2)}
 
 
@@ -257,8 +261,14 @@ def build_develop(v: dict[str, float]) -> dict[str, Any]:
     z_chain *= q.inner_damping_factor(v)
     w = tempo.omega(v["bpm"], DEVELOP.beats)
     z_pull = v["pull_damping"] * q.motor_damping_factor(v)
-    # the elbow carries the whole arm when the development is slow against the chain
-    k_pull = tempo.stiffness(m_el + m_hand + m_finger, w, DT, z_pull)
+    k_ua = v["upper_arm_stiffness"] * mf
+    # The pull drags the elbow and, through the chain, part of the hand and finger: the
+    # unfolding mode's mass is m_elbow + follow * (m_hand + m_finger). The links are
+    # perpendicular to the elbow's path at the developed pose, so a linearisation sees no
+    # follower at all; `follow` is the measured share of this model (fluid 0.68: the soft
+    # hand lags, jerky 0.95: the stiff one comes along).
+    carried = m_el + _DEVELOP_FOLLOW[style] * (m_hand + m_finger)
+    k_pull = tempo.stiffness(carried, w, DT, z_pull)
     return {
         "model": model_table("develop", f"to develop (paper 4.3), {DEVELOP_STYLES[style]}"),
         "mass": [
@@ -269,7 +279,7 @@ def build_develop(v: dict[str, float]) -> dict[str, Any]:
             fixed("motor", p["target"]),
         ],
         "link": [
-            spring("shoulder", "elbow", v["upper_arm_stiffness"] * mf, 0.0, name="upper arm"),
+            spring("shoulder", "elbow", k_ua, 0.0, name="upper arm"),
             spring("elbow", "hand", k_fore, z_chain, name="forearm"),
             spring("hand", "finger", k_hand, z_chain, name="hand"),
             spring("elbow", "motor", k_pull, z_pull, rest_length=0.0, name="pull"),
@@ -303,6 +313,7 @@ DEVELOP = Verb(
 # ----------------------------------------------------------------------------- turn
 
 TURN_SIDES = {0: "equal", 1: "left heavier", -1: "right heavier"}
+TURN_SOFTENING = 0.2  # relative period increase per (twist / lead)^2, measured
 
 
 def turn_pose(v: dict[str, float]) -> dict[str, np.ndarray]:
@@ -322,13 +333,43 @@ _TURN_NAMES = ("hip_l", "hip_r", "foot_l", "foot_r")
 _TURN_PAIRS = [(a, b) for a in range(4) for b in range(a + 1, 4)]
 
 
+def hip_yaw(hip_l: np.ndarray, hip_r: np.ndarray) -> np.ndarray:
+    """Yaw (rad) of the hip line, 0 when the left hip is straight left of the right one."""
+    d = np.asarray(hip_l) - np.asarray(hip_r)
+    return np.arctan2(-d[..., 0], d[..., 1])
+
+
+def torsion_mode(
+    kmat: np.ndarray, m3: np.ndarray, rest: dict[str, np.ndarray]
+) -> tuple[float, np.ndarray]:
+    """(lambda 1/s^2, (4, 3) displacement per radian of hip yaw) of the torsion mode.
+
+    The torsion is the vibration mode a pure hip twist excites most (rigid motions, with
+    zero eigenvalue, excluded); its shape also turns the feet the other way.
+    """
+    root = 1.0 / np.sqrt(m3)
+    values, vectors = np.linalg.eigh(kmat * root[:, None] * root[None, :])
+    twist = np.zeros((4, 3))
+    for k, name in enumerate(("hip_l", "hip_r")):
+        x, y, _ = rest[name]
+        twist[k] = (-y, x, 0.0)  # d/dtheta of a rotation about the vertical
+    q = vectors.T @ (twist.ravel() * np.sqrt(m3))
+    energy = values * q * q
+    energy[values < 1e-9 * values.max()] = 0.0
+    best = int(np.argmax(energy))
+    shape = (vectors[:, best] * root).reshape(4, 3)
+    yaw = float(hip_yaw(rest["hip_l"] + 1e-6 * shape[0], rest["hip_r"] + 1e-6 * shape[1]))
+    return float(values[best]), shape * (1e-6 / yaw)
+
+
 def build_turn(v: dict[str, float]) -> dict[str, Any]:
     """Two hips and two feet, six links (every pair): a small hip rotation twists the body.
 
-    The links' rest lengths are those of the straight pose; the hips start rotated by
-    `twist` about the vertical axis, so the torsion between hips and feet makes the hip
-    line turn back and forth (the helix of paper figure 4). With one side heavier the
-    heavier hip moves less: the turning axis shifts to that side.
+    The links' rest lengths are those of the standing pose; the hips start rotated by
+    `twist` about the vertical (the feet slightly the other way, as the torsion mode
+    has it), so the torsion between hips and feet makes the hip line turn back and forth
+    (the helix of paper figure 4). With one side heavier the heavier hip moves less: the
+    turning axis shifts to that side.
     """
     rest = turn_pose(v)
     mf = q.mass_factor(v)
@@ -343,22 +384,19 @@ def build_turn(v: dict[str, float]) -> dict[str, Any]:
         for name in ("hip_l", "foot_l") if heavy > 0 else ("hip_r", "foot_r"):
             masses[name] *= v["heavy_ratio"]
     masses = {k: m * mf for k, m in masses.items()}
-    # the start: hips turned by `twist` about the vertical through their middle
-    twist = v["twist"] * q.impulse_factor(v)
-    c, s = math.cos(twist), math.sin(twist)
-    start = dict(rest)
-    for name in ("hip_l", "hip_r"):
-        x, y, z = rest[name]
-        start[name] = np.array([c * x - s * y, s * x + c * y, z])
-    # stiffness: relative stiffnesses scaled so the torsion mode the twist excites sits
-    # on the beat (every eigenvalue scales with a common factor)
+    # stiffness: relative stiffnesses scaled so the torsion mode sits on the beat (every
+    # eigenvalue scales with a common stiffness factor)
     positions = np.array([rest[n] for n in _TURN_NAMES])
-    relative = {(0, 1): 1.0, (2, 3): 1.0}
+    # hip-hip and foot-foot links are inner (the body's own holding): flow stiffens them
+    inner = q.inner_stiffness_factor(v)
+    relative = {(0, 1): inner, (2, 3): inner}
     base = [(a, b, relative.get((a, b), 1.0)) for a, b in _TURN_PAIRS]
-    kmat = tempo.stiffness_matrix(positions, base)
     m3 = np.repeat([masses[n] for n in _TURN_NAMES], 3)
-    disp = np.concatenate([start[n] - rest[n] for n in _TURN_NAMES])
-    lam1 = tempo.dominant_mode(kmat, m3, disp)
+    lam1, shape = torsion_mode(tempo.stiffness_matrix(positions, base), m3, rest)
+    # the start: the hips turned by `twist` about the vertical, the feet by what the
+    # torsion mode asks (a pure mode: the body twists back and forth on one rhythm)
+    twist = v["twist"] * q.impulse_factor(v)
+    start = {n: rest[n] + twist * shape[k] for k, n in enumerate(_TURN_NAMES)}
     w = tempo.omega(v["bpm"], TURN.beats)
     # stiffness-proportional damping: every link z = beta k gives the mode rate beta lambda
     zeta = v["damping_ratio"] * q.motor_damping_factor(v)
@@ -366,14 +404,12 @@ def build_turn(v: dict[str, float]) -> dict[str, Any]:
     lam = tempo.per_mass_eigenvalue(w, DT, 0.0)
     for _ in range(50):  # fixed point: the rate depends on lambda itself
         lam = tempo.per_mass_eigenvalue(w, DT, beta * lam)
-    scale = lam / lam1
-    inner = q.inner_stiffness_factor(v)
+    # the torsion softens with its amplitude (second-order length changes of the links):
+    # the measured backbone of this model is a period longer by 0.2 (twist / lead)^2
+    scale = lam / lam1 * (1.0 + TURN_SOFTENING * (twist / v["lead"]) ** 2) ** 2
     links = []
     for a, b, rel in base:
         k = rel * scale
-        # hip-hip and foot-foot links are inner (the body's own holding): flow stiffens them
-        if (a, b) in relative:
-            k *= inner
         links.append(
             spring(
                 _TURN_NAMES[a],
@@ -403,10 +439,10 @@ TURN = Verb(
         Param("heavy_ratio", "1", "mass factor of the heavier side's hip and foot", 3.0),
         Param("hip_mass", "kg", "mass of each hip", 5.0),
         Param("foot_mass", "kg", "mass of each foot", 5.0),
-        Param("twist", "rad", "initial rotation of the hips relative to the feet", 0.15),
+        Param("twist", "rad", "initial rotation of the hips relative to the feet", 0.1),
         Param("hip_width", "m", "distance between the hips", 0.24),
         Param("stance", "m", "lateral distance between the feet", 0.3),
-        Param("lead", "m", "how far the left foot is ahead of the right", 0.2),
+        Param("lead", "m", "how far the left foot is ahead of the right", 0.4),
         Param("damping_ratio", "1", "damping of the torsion (fraction of critical)", 0.0),
     ),
     builder=build_turn,
