@@ -151,9 +151,7 @@ class ServoBus:
         self.ph = PacketHandler(2.0)
         self.counters = _new_counters(self.table.names)
         self.telemetry: dict[str, dict[str, float]] = {}
-        self._telemetry = telemetry.TelemetryScheduler.for_rate(
-            len(self.table), rate_hz, telemetry_hz
-        )
+        self._telemetry = telemetry.TelemetryScheduler.for_rate(len(self.table), telemetry_hz)
         self._hw_errors: dict[int, list[str]] = {}  # index -> latched error names
         self._verified = False
         self._configured = False
@@ -164,6 +162,7 @@ class ServoBus:
         self._prev_goal_rad = np.full(len(self.table), np.nan)
         self._last_cycle_t: float | None = None
         self._sync_param_ids = [int(i) for i in self.table.ids]
+        self._index_of = {sid: i for i, sid in enumerate(self._sync_param_ids)}
         self._group: StatusGroupRead | None = None
         self._plain_next = False  # after a blind fast-read failure: one plain read
 
@@ -469,7 +468,7 @@ class ServoBus:
         return self.table.to_rad(self._read_present_ticks())
 
     def _id_index(self, sid: int) -> int:
-        return self._sync_param_ids.index(sid)
+        return self._index_of[sid]
 
     def _subset_read(self, idx: Sequence[int], fast: bool) -> ReadOutcome:
         ids = [self._sync_param_ids[i] for i in idx]
@@ -695,10 +694,11 @@ class ServoBus:
 
         # -- slow telemetry, only in the time left ----------------------------------------
         tele_joint = None
-        if self._telemetry.due():
+        now = _now()
+        if self._telemetry.due(now):
             cost = telemetry.read_cost_s(self.baud) + port_timeout(port, 0, 0, 1)
-            if _now() + cost <= deadline:
-                i = self._telemetry.take()
+            if now + cost <= deadline:
+                i = self._telemetry.take(now)
                 tele_joint = names[i]
                 self._read_telemetry(i)
 

@@ -2,9 +2,9 @@
 
 Temperature, input voltage, current (or the XL430's load) and moving status change slowly
 compared with the 100 Hz position loop, so reading them for every servo every cycle would
-waste most of the bus. Instead, every few cycles one servo (round robin) gets one READ of
-the contiguous block Moving (122) .. Present Temperature (146), and only when the cycle has
-the time left for it.
+waste most of the bus. Instead, at ``telemetry_hz`` slots (20 a second by default) one
+servo (round robin) gets one READ of the contiguous block Moving (122) .. Present
+Temperature (146), and only in a cycle that has the time left for it.
 """
 
 from __future__ import annotations
@@ -50,29 +50,27 @@ def decode_block(table: ControlTable, data: bytes) -> dict[str, float]:
 
 @dataclass
 class TelemetryScheduler:
-    """Which servo (index) to read next, and whether this cycle has a telemetry slot."""
+    """Which servo (index) to read next, and whether a telemetry slot is due.
+
+    Slots are spaced in time (``interval_s``), not in cycles, so a loop that runs faster
+    than planned does not spend more of the bus on telemetry.
+    """
 
     n: int
-    every: int  # cycles between slots
+    interval_s: float  # 0 or less: no telemetry
     _next: int = 0
-    _countdown: int = 0
+    _last: float = float("-inf")
 
     @classmethod
-    def for_rate(cls, n: int, rate_hz: float, telemetry_hz: float) -> TelemetryScheduler:
-        every = max(1, round(rate_hz / telemetry_hz)) if telemetry_hz > 0 else 0
-        return cls(n=n, every=every)
+    def for_rate(cls, n: int, telemetry_hz: float) -> TelemetryScheduler:
+        return cls(n=n, interval_s=1.0 / telemetry_hz if telemetry_hz > 0 else 0.0)
 
-    def due(self) -> bool:
-        if self.every <= 0:
-            return False
-        if self._countdown > 0:
-            self._countdown -= 1
-            return False
-        return True
+    def due(self, now: float) -> bool:
+        return self.interval_s > 0 and now - self._last >= self.interval_s
 
-    def take(self) -> int:
-        """The servo index for this slot; the next slot comes ``every`` cycles later."""
+    def take(self, now: float) -> int:
+        """The servo index for this slot (round robin); the next slot is interval_s later."""
         i = self._next
         self._next = (self._next + 1) % self.n
-        self._countdown = self.every - 1
+        self._last = now
         return i

@@ -3,6 +3,7 @@ configure writes only what the calibration names, to the servos it names."""
 
 import subprocess
 import sys
+import time
 
 import numpy as np
 import pytest
@@ -114,9 +115,10 @@ def test_mixed_models_telemetry_in_si(kit):
     emu_cm = kit.emulated(kit.specs_for(joints))
     with emu_cm as emu, kit.streaming(emu.port, joints, telemetry_hz=50.0) as bus:
         assert bus.fast  # XL430/XM430 firmware 46 >= 45
-        for _ in range(30):
+        for _ in range(30):  # 0.3 s at 100 Hz: about 15 telemetry slots at 50 Hz
             r = bus.cycle(np.zeros(3))
             assert r.t_total_s < 0.010 or r.overrun
+            time.sleep(0.01)
         tele = bus.telemetry
     assert set(tele) == {"j1", "j2", "j3"}
     assert "current_a" in tele["j1"] and "current_a" in tele["j3"]
@@ -126,7 +128,7 @@ def test_mixed_models_telemetry_in_si(kit):
     for values in tele.values():
         assert 10.0 < values["temperature_c"] < 80.0
         assert values["moving"] in (0.0, 1.0)
-    assert bus.counters["telemetry_reads"] >= 3
+    assert 3 <= bus.counters["telemetry_reads"] <= 30 * 0.01 * 50 * 2  # spaced in time
 
 
 def test_scan_finds_servos_at_their_baud(kit):
