@@ -8,7 +8,9 @@ never as a traceback.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import importlib
+import os
 import pkgutil
 import sys
 from collections.abc import Sequence
@@ -61,6 +63,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     except KeyboardInterrupt:
         print(f"puppet {args.command}: interrupted", file=sys.stderr)
         return 130
+    except BrokenPipeError:
+        # `puppet ... | head` closed our stdout: not an error of ours, and nothing to print on.
+        with contextlib.suppress(OSError):
+            os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 0
 
 
 if __name__ == "__main__":
