@@ -41,7 +41,7 @@ BAD = {
         r"servo_id 3 is already used by joint 'hip_pitch_l'",
     ),
     "limits outside the servo's range": (
-        lambda t: t.replace("limits = [0.0, 2.2]", "limits = [-3.5, 3.5]", 1),
+        lambda t: t.replace("limits = [0.3, 2.2]", "limits = [-3.5, 3.5]", 1),
         r"'knee_l'.*limits span 7\.000 rad, more than",
     ),
     "missing segment": (
