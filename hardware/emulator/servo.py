@@ -113,8 +113,8 @@ class Servo:
         self.a_max_pos = t.max_position_limit.address
         self.current_scale = t.present_current.scale if "present_current" in t else 0.001
         self.stale = True
-        self.baud_bps = 0
         self.t = now
+        self.current_a = 0.0  # last published motor current, A (heats the model)
         self.raw = 0.0  # horn angle, raw ticks
         self.velocity = 0.0  # horn velocity, ticks/s in the present frame
         self.accel = 0.0
@@ -126,7 +126,8 @@ class Servo:
         self.online = True
         self.watchdog_heard = now
         self.hand_script: list[tuple[float, float]] = []  # (abs time, raw ticks)
-        self.hand_from: tuple[float, float] | None = None
+        self.hand_from: tuple[float, float] = (now, 0.0)  # where the script's segment starts
+        self._hand_last = now
         self.registered: tuple[int, bytes] | None = None
         self.idle = False
         self.put("id", servo_id)
@@ -413,7 +414,7 @@ class Servo:
         self.raw = self.direction * newq
 
     def _follow_hand(self, now: float) -> None:
-        start_t, start_raw = self.hand_from  # type: ignore[misc]
+        start_t, start_raw = self.hand_from
         old = self.raw
         while self.hand_script and self.hand_script[0][0] <= now:
             start_t, start_raw = self.hand_script.pop(0)
@@ -425,13 +426,11 @@ class Servo:
             raw = start_raw
         self.hand_from = (start_t, start_raw)
         if not self.torque:
-            dt = max(now - (self._hand_last or now), 1e-6)
+            dt = max(now - self._hand_last, 1e-6)
             self.velocity = self.direction * (raw - old) / dt
             self.raw = raw
             self.profile = Profile.hold(self.present_q())
         self._hand_last = now
-
-    _hand_last: float | None = None
 
     def script_hand(self, moves: list[tuple[float, float]], now: float) -> None:
         """Timed hand moves: (absolute time, raw ticks), linearly interpolated from now."""
@@ -460,8 +459,6 @@ class Servo:
         rise = 25.0 * (current / self.info.stall_current_a) ** 2
         k = 1.0 - math.exp(-dt / 60.0)
         self.temperature += (amb + rise - self.temperature) * k
-
-    current_a = 0.0
 
     def _current(self, torque: bool, top: float) -> float:
         """A plausible motor current (A): friction, speed and acceleration terms."""
@@ -529,7 +526,7 @@ class Servo:
             self._torque_changed(now)
         self._publish()
 
-    def reboot(self, now: float, keep_ram: bool = False) -> None:
+    def reboot(self, now: float) -> None:
         """REBOOT or power cycle: EEPROM kept, RAM back to defaults, errors cleared."""
         self.advance(now)
         defaults = self.table.defaults()

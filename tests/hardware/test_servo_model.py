@@ -187,8 +187,8 @@ def test_watchdog_stops_and_locks_goal_writes_until_cleared(bus, c, until):
     assert c.ph.write4ByteTxRx(c.port, sid, 116, 100)[1] == ErrorNumber.DATA_RANGE
     assert c.ph.write1ByteTxRx(c.port, sid, 98, 5)[1] == ErrorNumber.DATA_RANGE  # 0 first
     assert c.ph.write1ByteTxRx(c.port, sid, 98, 0) == (COMM_SUCCESS, 0)
-    assert c.ph.write4ByteTxRx(c.port, sid, 116, 100) == (COMM_SUCCESS, 0)
-    assert until(lambda: position(c, sid) < stopped, 2.0)
+    assert c.ph.write4ByteTxRx(c.port, sid, 116, 0) == (COMM_SUCCESS, 0)
+    assert until(lambda: position(c, sid) < stopped, 2.0)  # moves again
     assert bus.read(sid, "torque_enable") == 1  # unverified on hardware: torque stays on
 
 
