@@ -49,7 +49,7 @@ def build_sway(v: dict[str, float]) -> dict[str, Any]:
     carried = m + v["load_mass"] * q.mass_factor(v)
     if shape == 2:  # the cup orbit runs faster with amplitude: its measured backbone
         w /= 1.0 + U_STIFFENING * (amp / reach) ** 2
-    k_lat = tempo.stiffness(carried, w, DT, z if shape == 0 else 0.0)
+    k_lat = tempo.stiffness(carried, w, DT, z if shape == 0 else 0.0) - v["load_stiffness"]
     k = k_lat / (1.0 - ratio)
     pull = k * reach * (1.0 - ratio)
     if shape == 0:  # circle: start at the left, moving forward
@@ -94,6 +94,7 @@ SWAY = Verb(
         Param("reach", "m", "distance from the basin to the spring's anchor in front", 0.5),
         Param("damping", "N s/m", "damper of the spring (0: a sustained sway)", 0.0),
         Param("load_mass", "kg", "mass the basin drives through links (figures)", 0.0),
+        Param("load_stiffness", "N/m", "lateral stiffness those links add (figures)", 0.0),
     ),
     builder=build_sway,
 )
@@ -102,13 +103,12 @@ SWAY = Verb(
 
 
 def squat_geometry(v: dict[str, float]) -> dict[str, np.ndarray]:
-    """Hip, knee and foot of the standing leg, knee slightly bent toward `knee_azimuth`."""
+    """Hip, knee and foot of the standing leg, the knee slightly bent outward."""
     side = 1.0 if v["side"] >= 0 else -1.0
     y = side * v["hip_width"] / 2.0
     hip = np.array([0.0, y, PELVIS_Z])
     foot = np.array([0.0, y, 0.0])
-    a = v["knee_azimuth"]
-    out = np.array([math.cos(a), side * math.sin(a), 0.0])
+    out = np.array([0.0, side, 0.0])
     knee = 0.5 * (hip + foot) + v["knee_bend"] * out
     return {"hip": hip, "knee": knee, "foot": foot, "out": out}
 
@@ -154,11 +154,23 @@ def build_squat(v: dict[str, float]) -> dict[str, Any]:
         mass("hip", m_hip, g["hip"]),
         mass("knee", m_knee, g["knee"]),
         fixed("foot", g["foot"]),
+        fixed("knee_plane", g["knee"]),
     ]
     links = [
         spring("hip", "knee", k_seg, z_seg, name="thigh"),
         spring("knee", "foot", k_seg, z_seg, name="shin"),
         spring("hip", "foot", k_hf, z_hf, rest_length=rest_hf, name="fold"),
+        # the triangle is planar (paper fig. 2): the foot's grip keeps the knee in the leg's
+        # frontal plane; without it the knee could spin freely about the hip-foot line
+        spring(
+            "knee",
+            "knee_plane",
+            v["knee_hold"],
+            v["knee_hold"] * 0.02,
+            rest_length=0.0,
+            axes="x",
+            name="knee plane",
+        ),
     ]
     if v["guide_stiffness"] > 0:
         masses.append(fixed("guide", g["hip"]))
@@ -196,8 +208,8 @@ SQUAT = Verb(
         Param("damping_ratio", "1", "damping of the hip's bounce (fraction of critical)", 0.2),
         Param("leg_stiffness", "N/m", "thigh and shin links (the leg keeps its length)", 2.0e4),
         Param("leg_damping", "N s/m", "thigh and shin dampers", 5.0),
-        Param("knee_bend", "m", "initial knee offset from the hip-foot line", 0.03),
-        Param("knee_azimuth", "rad", "knee direction: 0 forward, pi/2 straight out", 0.6),
+        Param("knee_bend", "m", "initial outward knee offset from the hip-foot line", 0.03),
+        Param("knee_hold", "N/m", "keeps the knee in the leg's frontal plane (X)", 300.0),
         Param("hip_width", "m", "distance between the two hips", 0.2),
         Param("guide_stiffness", "N/m", "horizontal hold of the hip (0: no guide)", 3000.0),
         Param("guide_damping", "N s/m", "damper of the hold", 60.0),

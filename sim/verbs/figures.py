@@ -10,6 +10,7 @@ from __future__ import annotations
 from typing import Any
 
 from sim.verbs.base import Param, Verb, model_table, spring
+from sim.verbs.basin import PELVIS_Z, G
 
 EFFORTS = ("weight", "time", "flow")
 
@@ -61,7 +62,12 @@ def build_salsa(v: dict[str, float]) -> dict[str, Any]:
             "shape": v["shape"],
             "bpm": v["bpm"],
             "basin_mass": v["basin_mass"],
-            "load_mass": 2.0 * v["hip_mass"],
+            "load_mass": 2.0 * (v["hip_mass"] + v["knee_mass"]),
+            # each leg is an inverted pendulum under the hip: negative lateral stiffness
+            "load_stiffness": -2.0
+            * (v["hip_mass"] + v["knee_mass"] / 2.0)
+            * G
+            / (PELVIS_Z - v["depth"]),
             "amplitude": v["amplitude"],
             **efforts,
         },

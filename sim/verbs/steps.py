@@ -87,7 +87,7 @@ def walk_layout(v: dict[str, float], gait: int) -> dict[str, float]:
     dr = v["repulsive"]
     beat = 60.0 / v["bpm"]
     asym = v["asymmetry"] if gait == 1 else 0.0
-    if gait == 3:  # running: long strides, short double support (pause L/4 + 3L/4 ... no)
+    if gait == 3:  # running: longer, faster strides on the same beat, a closer contact
         step *= 1.6
         dr *= 0.5
     da = dr + step
@@ -95,6 +95,10 @@ def walk_layout(v: dict[str, float], gait: int) -> dict[str, float]:
     # the two double-support pauses differ (a limp): Da - d_l versus d_l - Dr
     d_left = dr + step * (0.5 + 0.5 * asym)
     speed = 1.5 * step / beat
+    if gait == 2:
+        # two motion quantities (1 and `second_speed`) circulate: at the same speed the
+        # cycle lasts 4/3 longer (measured: 8/3 beats), so the speed makes up for it
+        speed *= 4.0 / 3.0
     return {
         "step": step,
         "dr": dr,
