@@ -11,7 +11,11 @@ owns the policy, like python-can's bus base class:
 - per cycle: clamp to the calibrated limits, limit the step from the previous goal, one
   SYNC_WRITE of Goal Position, one FAST_SYNC_READ of Present Position (SYNC_READ where the
   firmware is too old), retries of only what failed while the cycle budget allows, then a
-  ping to name a silent servo when nothing else tells;
+  ping to name a silent servo when nothing else tells (and a plain read next cycle);
+  chains longer than the SDK's 1024-byte packets (202 servos a write, 127 a fast read)
+  are sent in chunks;
+- step limit design: a jump is not refused outright but cut to one period at the joint's
+  max speed (counted, flagged in the result), so the joint catches up over a few cycles;
 - the Alert bit in any status -> Hardware Error Status is read once and reported by joint
   name; recovery (REBOOT, re-configure, torque on) only when asked;
 - torque as a context manager that always ends with torque off (or a requested hold), the
@@ -48,6 +52,11 @@ POSITION_LEN = 4
 POSITION_MODE = 3
 WATCHDOG_UNIT_S = 0.02
 WATCHDOG_EXPIRED = 0xFF
+# The SDK's packets hold at most 1024 bytes: a SYNC_WRITE of 4-byte goals fits 202 servos,
+# a FAST_SYNC_READ reply of 4-byte positions 127. Longer chains are sent in chunks.
+SDK_PACKET_MAX = 1024
+MAX_SYNC_WRITE_SERVOS = (SDK_PACKET_MAX - wire.sync_write_bytes(0)) // (1 + POSITION_LEN)
+MAX_FAST_READ_SERVOS = (SDK_PACKET_MAX - wire.fast_sync_read_reply_bytes(0)) // (4 + POSITION_LEN)
 
 # Firmware that first implements FAST_SYNC_READ (e-Manual): X330 46, X430/X540 45.
 FAST_SYNC_READ_FIRMWARE = {"XL330": 46, "XC330": 46}
@@ -163,7 +172,7 @@ class ServoBus:
         self._last_cycle_t: float | None = None
         self._sync_param_ids = [int(i) for i in self.table.ids]
         self._index_of = {sid: i for i, sid in enumerate(self._sync_param_ids)}
-        self._group: StatusGroupRead | None = None
+        self._groups: list[StatusGroupRead] = []
         self._plain_next = False  # after a blind fast-read failure: one plain read
 
     # ------------------------------------------------------------------ open / close
@@ -175,9 +184,11 @@ class ServoBus:
                 port_factory=self._port_factory,
                 margin_s=self.timeout_margin_s,
             )
-            self._group = StatusGroupRead(
-                self.port, self.ph, PRESENT_POSITION, POSITION_LEN, self.table.ids
-            )
+            ids = self._sync_param_ids
+            self._groups = [
+                StatusGroupRead(self.port, self.ph, PRESENT_POSITION, POSITION_LEN, chunk)
+                for chunk in _chunks(ids, MAX_FAST_READ_SERVOS)
+            ]
         return self
 
     def close(self) -> None:
@@ -453,7 +464,7 @@ class ServoBus:
         if not self._verified:
             self.verify()
         out = np.full(len(self.table), np.nan)
-        outcome = self._group.read(self.fast)
+        outcome = self._group_read(self.fast)
         self._absorb(outcome, out)
         for _ in range(2):
             if not outcome.missing:
@@ -469,6 +480,21 @@ class ServoBus:
 
     def _id_index(self, sid: int) -> int:
         return self._index_of[sid]
+
+    def _group_read(self, fast: bool) -> ReadOutcome:
+        """All servos' Present Position: one group read, or one per chunk on long chains."""
+        if len(self._groups) == 1:
+            return self._groups[0].read(fast)
+        merged = ReadOutcome(fast=fast)
+        for group in self._groups:
+            part = group.read(fast)
+            merged.data.update(part.data)
+            merged.errors.update(part.errors)
+            merged.missing.extend(part.missing)
+            merged.timeouts += part.timeouts
+            merged.crc_errors += part.crc_errors
+            merged.tx_failed |= part.tx_failed
+        return merged
 
     def _subset_read(self, idx: Sequence[int], fast: bool) -> ReadOutcome:
         ids = [self._sync_param_ids[i] for i in idx]
@@ -621,15 +647,20 @@ class ServoBus:
         for sid, t in zip(self._sync_param_ids, ticks.tolist(), strict=True):
             param.append(sid)
             param.extend((t & 0xFFFFFFFF).to_bytes(4, "little"))
-        write_ok = False
-        for attempt in range(self.retries + 1):
-            result = self.ph.syncWriteTxOnly(port, GOAL_POSITION, POSITION_LEN, param, len(param))
-            if result == COMM_SUCCESS:
-                write_ok = True
-                break
-            self._reset_port()
-            if attempt < self.retries:
-                retries += 1
+        write_ok = True
+        step = 1 + POSITION_LEN
+        for chunk in _chunks(param, MAX_SYNC_WRITE_SERVOS * step):
+            for attempt in range(self.retries + 1):
+                result = self.ph.syncWriteTxOnly(
+                    port, GOAL_POSITION, POSITION_LEN, chunk, len(chunk)
+                )
+                if result == COMM_SUCCESS:
+                    break
+                self._reset_port()
+                if attempt < self.retries:
+                    retries += 1
+            else:
+                write_ok = False
         if not write_ok:
             c["write_failures"] += 1
             failures.append(f"goal write failed: {self.ph.getTxRxResult(result)}")
@@ -637,7 +668,7 @@ class ServoBus:
 
         # -- read: fast where allowed; retry only the missing, plainly, while time allows --
         present_ticks = np.full(n, np.nan)
-        outcome = self._group.read(self.fast and not self._plain_next)
+        outcome = self._group_read(self.fast and not self._plain_next)
         self._plain_next = False
         self._absorb(outcome, present_ticks)
         used_fast = outcome.fast
@@ -752,6 +783,10 @@ class ServoBus:
         values = telemetry.decode_block(self.models[i], data)
         values["t_s"] = time.monotonic()
         self.telemetry[self.table.names[i]] = values
+
+
+def _chunks(items: list, size: int) -> list[list]:
+    return [items[k : k + size] for k in range(0, len(items), size)] or [[]]
 
 
 def model_name(number: int) -> str:
