@@ -1,0 +1,80 @@
+"""Every built-in verb maps onto the dancer within limits and at a speed a servo follows;
+the squat's outward knee, the turn's pelvis yaw and the walk's alternating legs are measured
+in the joint angles."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from hardware.control_table import load_table
+from puppet.ik import IKMapper
+from sim.engine import Simulation
+from sim.model import load_model
+from sim.verbs import REGISTRY
+
+RATE_HZ = 100.0
+DURATION_S = 6.0
+
+
+def _servo_speed_rad_s(model: str) -> float:
+    """What the servo can follow: its Velocity Limit at the factory default (rad/s)."""
+    reg = load_table(model).velocity_limit
+    return reg.default * reg.scale
+
+
+_CACHE: dict[str, tuple[dict[str, np.ndarray], np.ndarray, IKMapper]] = {}
+
+
+def mapped(name: str):
+    if name not in _CACHE:
+        trajectory = Simulation(load_model(name)).run(DURATION_S, RATE_HZ)
+        marks = trajectory.landmark_positions()
+        mapper = IKMapper("dancer")
+        _CACHE[name] = (marks, mapper.map_trajectory(marks), mapper)
+    return _CACHE[name]
+
+
+@pytest.mark.parametrize("name", sorted(REGISTRY))
+def test_verb_angles_within_limits_and_followable(name, dancer):
+    _, angles, _ = mapped(name)
+    assert angles.shape == (int(DURATION_S * RATE_HZ) + 1, 16) or angles.shape[1] == 16
+    assert np.all(np.isfinite(angles))
+    assert np.all(angles >= dancer.min_rad - 1e-12) and np.all(angles <= dancer.max_rad + 1e-12)
+    step = np.abs(np.diff(angles, axis=0)).max(axis=0)
+    per_frame = np.array([_servo_speed_rad_s(j.model) for j in dancer.joints]) / RATE_HZ
+    worst = int(np.argmax(step / per_frame))
+    assert np.all(step <= per_frame), (dancer.joints[worst].name, step[worst], per_frame[worst])
+
+
+def test_squat_outward_knee_is_hip_rotation(dancer):
+    marks, angles, _ = mapped("squat-down")
+    i = dancer.index
+    knee_out = marks["knee_l"][:, 1] - marks["knee_l"][0, 1]  # the model's knee goes out (+y)
+    yaw = angles[:, i["hip_yaw_l"]]
+    bend = angles[:, i["knee_l"]]
+    assert knee_out.max() > 0.05
+    assert bend.max() - bend[0] > 0.5  # the hip descends: the knee bends
+    assert yaw.max() > 0.2  # outward (left leg: positive yaw) ...
+    assert np.corrcoef(knee_out, yaw)[0, 1] > 0.9  # ... and following the knee
+
+
+def test_turn_pelvis_yaw_shows_in_both_hips(dancer):
+    marks, angles, _ = mapped("turn")
+    h = marks["hip_l"] - marks["hip_r"]
+    pelvis_yaw = np.unwrap(np.arctan2(-h[:, 0], h[:, 1]))
+    pelvis_yaw -= pelvis_yaw[0]
+    i = dancer.index
+    for s in "lr":
+        yaw = angles[:, i[f"hip_yaw_{s}"]]
+        assert np.ptp(yaw) > 0.1
+        assert np.corrcoef(yaw, -pelvis_yaw)[0, 1] > 0.95, s
+        assert np.abs(yaw + pelvis_yaw).max() < 0.25 * np.abs(pelvis_yaw).max()
+
+
+def test_walk_alternates_the_legs(dancer):
+    _, angles, _ = mapped("walk")
+    i = dancer.index
+    left, right = angles[:, i["hip_pitch_l"]], angles[:, i["hip_pitch_r"]]
+    assert np.ptp(left) > 0.05 and np.ptp(right) > 0.05
+    assert np.corrcoef(left, right)[0, 1] < -0.5  # one leg forward while the other is back
