@@ -119,21 +119,21 @@ def test_sigkill_mid_stream_watchdog_stops_servos(kit):
 
 def test_host_pause_longer_than_watchdog_is_reported_and_recoverable(kit):
     joints = kit.make_joints(range(1, 3))
-    with kit.emulated(kit.specs_for(joints)) as emu:
-        with kit.streaming(emu.port, joints, watchdog_s=0.1) as bus:
-            bus.cycle(np.zeros(2))
-            time.sleep(0.35)  # the host stalls: the servos' watchdog expires
-            r = bus.cycle(np.array([0.1, 0.1]))
-            assert any("bus watchdog expired" in f and "servo 1 (j1)" in f for f in r.failures)
-            assert r.hardware_errors == {"j1": ["watchdog"], "j2": ["watchdog"]}
-            assert emu.read(1, "bus_watchdog") == 0xFF
-            bus.recover(["j1", "j2"])
-            assert [emu.read(i, "bus_watchdog") for i in (1, 2)] == [5, 5]
-            target = np.array([0.2, 0.2])
-            for _ in range(100):
-                r = bus.cycle(target)
-                if np.allclose(r.present_rad, target, atol=0.01):
-                    break
-                time.sleep(0.005)
-            assert np.allclose(r.present_rad, target, atol=0.01)
-            assert r.hardware_errors == {}
+    emu_cm = kit.emulated(kit.specs_for(joints))
+    with emu_cm as emu, kit.streaming(emu.port, joints, watchdog_s=0.1) as bus:
+        bus.cycle(np.zeros(2))
+        time.sleep(0.35)  # the host stalls: the servos' watchdog expires
+        r = bus.cycle(np.array([0.1, 0.1]))
+        assert any("bus watchdog expired" in f and "servo 1 (j1)" in f for f in r.failures)
+        assert r.hardware_errors == {"j1": ["watchdog"], "j2": ["watchdog"]}
+        assert emu.read(1, "bus_watchdog") == 0xFF
+        bus.recover(["j1", "j2"])
+        assert [emu.read(i, "bus_watchdog") for i in (1, 2)] == [5, 5]
+        target = np.array([0.2, 0.2])
+        for _ in range(100):
+            r = bus.cycle(target)
+            if np.allclose(r.present_rad, target, atol=0.01):
+                break
+            time.sleep(0.005)
+        assert np.allclose(r.present_rad, target, atol=0.01)
+        assert r.hardware_errors == {}
