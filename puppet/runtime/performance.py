@@ -214,7 +214,7 @@ class Performance:
             if stoppable and (self.stop.requested or self._fault_stop):
                 break
             tick = schedule.wait()
-            self.stats.overruns += tick.skipped
+            self.stats.ramp_overruns += tick.skipped
             self._cycle(goal, tick)
             sent += 1
             self.status.update(self.stats, phase, self._telemetry())

@@ -61,6 +61,24 @@ class ReferenceSource(ABC):
         return None
 
 
+def simulation_rate(dt_s: float, rate_hz: float) -> float:
+    """The frame rate to step the simulation at for a loop at ``rate_hz``.
+
+    The simulation only yields frames a whole number of steps apart. When the loop period
+    is such a multiple, that is the loop rate itself; otherwise the next faster rate that
+    is, and the source interpolates between its frames (so ``--rate 150`` works with a
+    1 kHz model).
+    """
+    ratio = 1.0 / (rate_hz * dt_s)
+    if ratio < 1.0 - 1e-9:
+        raise PuppetError(
+            f"--rate {rate_hz:g} Hz is faster than the model's step rate {1 / dt_s:g} Hz"
+        )
+    if abs(ratio - round(ratio)) <= 1e-6 * ratio:
+        return rate_hz
+    return 1.0 / (math.floor(ratio) * dt_s)
+
+
 class LiveSimulationSource(ReferenceSource):
     """Simulation -> landmarks -> IK, one frame per call, never ahead of the loop."""
 
@@ -77,34 +95,51 @@ class LiveSimulationSource(ReferenceSource):
         self.info = dict(info or {})
         self.stopwatch = stopwatch or Stopwatch()
         self.mapper = mapper
+        self.rate_hz = float(rate_hz)
         self._order = reorder_index(list(mapper.joint_names), self.joints, "the IK mapper")
-        self._frames: Iterator[Any] = iter(simulation.frames(rate_hz))
+        self.sim_rate_hz = simulation_rate(float(simulation.model.dt), self.rate_hz)
+        self._exact = self.sim_rate_hz == self.rate_hz
+        self._frames: Iterator[Any] = iter(simulation.frames(self.sim_rate_hz))
+        self._k = 0  # next loop frame
         with self.stopwatch.section("sim"):
-            frame = next(self._frames)
+            self._a = next(self._frames)  # sim frame j
+            self._b = None if self._exact else next(self._frames)  # sim frame j + 1
+            self._j = 0
+            landmarks = self._landmarks_at(0)
         with self.stopwatch.section("ik"):
-            landmarks = frame.landmarks()
             mapper.reset(landmarks)
-            goal = np.asarray(mapper.map_frame(landmarks), dtype=float)[self._order]
-        self._pending: np.ndarray | None = goal
-        self._first = goal
+            self._first = self._map(landmarks)
+
+    def _landmarks_at(self, k: int) -> dict[str, np.ndarray]:
+        """Landmarks at loop frame k: a sim frame, or between two (linear)."""
+        if self._exact:
+            while self._j < k:
+                self._a = next(self._frames)
+                self._j += 1
+            return self._a.landmarks()
+        position = k * self.sim_rate_hz / self.rate_hz  # in sim frames
+        while self._j + 1 < position - 1e-9:
+            self._a, self._b = self._b, next(self._frames)
+            self._j += 1
+        alpha = min(1.0, max(0.0, position - self._j))
+        a, b = self._a.landmarks(), self._b.landmarks()
+        return {n: (1.0 - alpha) * a[n] + alpha * b[n] for n in a if n in b}
+
+    def _map(self, landmarks: dict[str, np.ndarray]) -> np.ndarray:
+        return np.asarray(self.mapper.map_frame(landmarks), dtype=float)[self._order]
 
     def first(self) -> np.ndarray:
         return self._first.copy()
 
     def next(self, skip: int = 0) -> np.ndarray | None:
-        if self._pending is not None:
-            goal, self._pending = self._pending, None
-            if skip <= 0:
-                return goal
-            skip -= 1
-        watch = self.stopwatch
-        with watch.section("sim"):
-            for _ in range(max(0, skip)):
-                next(self._frames)
-            frame = next(self._frames)
-        with watch.section("ik"):
-            angles = self.mapper.map_frame(frame.landmarks())
-            return np.asarray(angles, dtype=float)[self._order]
+        k = self._k + max(0, skip)
+        self._k = k + 1
+        if k == 0:
+            return self._first.copy()
+        with self.stopwatch.section("sim"):
+            landmarks = self._landmarks_at(k)
+        with self.stopwatch.section("ik"):
+            return self._map(landmarks)
 
     @property
     def ik_clamps(self) -> np.ndarray | None:

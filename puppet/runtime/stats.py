@@ -34,6 +34,7 @@ class RunStats:
     first_woke_s: float | None = None
     last_woke_s: float | None = None
     overruns: int = 0
+    ramp_overruns: int = 0
     read_failures: int = 0
     write_failures: int = 0
     retries: int = 0
@@ -169,6 +170,7 @@ class RunStats:
             "fault": self.fault,
             "ramp_in_frames": self.ramp_in_frames,
             "ramp_out_frames": self.ramp_out_frames,
+            "ramp_overruns": self.ramp_overruns,
             "cpu_us_per_cycle": cpu,
             "wall_us_per_cycle": self.per_cycle_us(self.wall_ns),
             "reference_cpu_fraction": round(ref_cpu / period_us, 4),

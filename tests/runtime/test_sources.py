@@ -1,0 +1,60 @@
+"""Reference sources: the live simulation is stepped frame by frame (never precomputed),
+at loop rates the model's step divides or not; takes are resampled and looped."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from puppet.errors import PuppetError
+from puppet.ik import IKMapper
+from puppet.runtime.sources import ArraySource, LiveSimulationSource, resample, simulation_rate
+from sim.engine import Simulation
+from sim.model import load_model
+
+
+def test_simulation_rate() -> None:
+    assert simulation_rate(0.001, 100.0) == 100.0
+    assert simulation_rate(0.001, 150.0) == pytest.approx(1000 / 6)
+    assert simulation_rate(0.001, 384.6) == 500.0
+    with pytest.raises(PuppetError):
+        simulation_rate(0.001, 2000.0)
+
+
+def _live(rt, rate: float):
+    model = load_model(str(rt.DATA / "sway.toml"))
+    sim = Simulation(model)
+    mapper = IKMapper("dancer")
+    return sim, LiveSimulationSource(sim, mapper, list(mapper.joint_names), rate)
+
+
+def test_live_source_steps_the_simulation_only_as_far_as_asked(rt) -> None:
+    sim, source = _live(rt, 100.0)
+    assert sim.t == pytest.approx(0.0)
+    goals = [source.next() for _ in range(5)]
+    assert np.array_equal(goals[0], source.first())
+    assert sim.t == pytest.approx(0.04, abs=1e-9)  # frame 4 is the latest computed
+    source.next(skip=3)  # three deadlines missed: frames 5-7 dropped, frame 8 served
+    assert sim.t == pytest.approx(0.08, abs=1e-9)
+
+
+def test_live_source_interpolates_at_rates_the_step_does_not_divide(rt) -> None:
+    _, exact = _live(rt, 100.0)
+    _, odd = _live(rt, 150.0)
+    a = np.array([exact.next() for _ in range(31)])  # 0 .. 0.30 s every 10 ms
+    b = np.array([odd.next() for _ in range(46)])  # 0 .. 0.30 s every 6.67 ms
+    assert np.allclose(a[::2], b[::3], atol=2e-3)  # same dance at the shared instants
+
+
+def test_resample_and_loop() -> None:
+    t = np.array([0.0, 0.1, 0.2])
+    g = np.array([[0.0], [1.0], [0.0]])
+    assert np.allclose(resample(t, g, 20.0)[:, 0], [0, 0.5, 1, 0.5, 0])
+    assert np.allclose(resample(t, g, 20.0, speed=2.0)[:, 0], [0, 1, 0])
+    src = ArraySource(t, np.hstack([g, g]), ["a", "b"], ["b", "a"], 10.0, loop=2)
+    out = []
+    while (x := src.next()) is not None:
+        out.append(x[0])
+    assert out == [0.0, 1.0, 0.0, 0.0, 1.0, 0.0]  # ends equal: no join ramp
+    with pytest.raises(PuppetError, match="has no joint c"):
+        ArraySource(t, g, ["a"], ["c"], 10.0)
