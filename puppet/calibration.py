@@ -297,7 +297,7 @@ def emulator_servos(calibration_path: str | Path | None = None) -> list:
 
     With ``calibration_path`` None the shipped calibration of the default puppet is used.
     Each servo gets its homing offset and position limits; the horns start where an
-    emulated servo starts (raw encoder 0), which the shipped calibration makes the zero pose.
+    emulated servo starts (raw encoder 0), which the shipped calibration makes the rest pose.
     """
     from hardware.emulator import ServoSpec
 
