@@ -205,7 +205,7 @@ SQUAT = Verb(
         Param("hip_mass", "kg", "mass of the hip (sinks under its weight)", 8.0),
         Param("knee_mass", "kg", "mass of the knee (the smallest)", 0.5),
         Param("depth", "m", "how far the hip rests below its start", 0.15),
-        Param("damping_ratio", "1", "damping of the hip's bounce (fraction of critical)", 0.2),
+        Param("damping_ratio", "1", "damping of the hip's bounce (fraction of critical)", 0.3),
         Param("leg_stiffness", "N/m", "thigh and shin links (the leg keeps its length)", 2.0e4),
         Param("leg_damping", "N s/m", "thigh and shin dampers", 5.0),
         Param("knee_bend", "m", "initial outward knee offset from the hip-foot line", 0.03),
@@ -221,8 +221,9 @@ SQUAT = Verb(
 
 DEVELOP_STYLES = {0: "fluid", 1: "jerky"}
 # per style: (hand kg, finger kg, forearm N/m, hand link N/m, damping N s/m per link)
-_DEVELOP_FOLLOW = {0: 0.68, 1: 0.95}
-_DEVELOP_CHAIN = {0: (0.6, 0.3, 150.0, 40.0, 3.0), 1: (0.25, 0.05, 3000.0, 1500.0, 0.2)}
+_DEVELOP_FOLLOW = {0: 0.742, 1: 1.678}
+DEVELOP_REFERENCE_BPM = 100.0
+_DEVELOP_CHAIN = {0: (0.6, 0.3, 100.0, 30.0, 8.0), 1: (0.2, 0.05, 8000.0, 4000.0, 0.02)}
 
 
 def develop_pose(side: float, folded: float) -> dict[str, np.ndarray]:
@@ -268,17 +269,21 @@ def build_develop(v: dict[str, float]) -> dict[str, Any]:
     m_hand, m_finger, k_fore, k_hand, z_chain = _DEVELOP_CHAIN[style]
     m_el = v["elbow_mass"] * mf
     m_hand, m_finger = m_hand * mf, m_finger * mf
-    k_fore *= q.inner_stiffness_factor(v) * mf
-    k_hand *= q.inner_stiffness_factor(v) * mf
-    z_chain *= q.inner_damping_factor(v)
     w = tempo.omega(v["bpm"], DEVELOP.beats)
+    # The arm is tuned at a reference tempo and scaled to the asked one by similarity:
+    # every stiffness x (w/w_ref)^2 and damper x (w/w_ref) replays the same motion faster
+    # or slower, so the measured share below holds at every tempo.
+    sim2 = (w / tempo.omega(DEVELOP_REFERENCE_BPM, DEVELOP.beats)) ** 2
+    k_fore *= q.inner_stiffness_factor(v) * mf * sim2
+    k_hand *= q.inner_stiffness_factor(v) * mf * sim2
+    z_chain *= q.inner_damping_factor(v) * mf * math.sqrt(sim2)
     z_pull = v["pull_damping"] * q.motor_damping_factor(v)
-    k_ua = v["upper_arm_stiffness"] * mf
-    # The pull drags the elbow and, through the chain, part of the hand and finger: the
-    # unfolding mode's mass is m_elbow + follow * (m_hand + m_finger). The links are
-    # perpendicular to the elbow's path at the developed pose, so a linearisation sees no
-    # follower at all; `follow` is the measured share of this model (fluid 0.68: the soft
-    # hand lags, jerky 0.95: the stiff one comes along).
+    k_ua = v["upper_arm_stiffness"] * mf * sim2
+    # The pull drags the elbow and, through the chain, the hand and finger; the elbow also
+    # runs on an arc about the shoulder while the pull is straight. A linearisation at the
+    # developed pose sees neither (the links are perpendicular to the elbow's path), so the
+    # unfolding mode's mass m_elbow + follow * (m_hand + m_finger) uses the measured
+    # `follow` of this model at the reference fold (fluid 0.742, jerky 1.678).
     carried = m_el + _DEVELOP_FOLLOW[style] * (m_hand + m_finger)
     k_pull = tempo.stiffness(carried, w, DT, z_pull)
     return {
