@@ -92,6 +92,7 @@ class ModelInfo:
     no_load_current_a: float
     nominal_voltage_v: float
     ambient_temperature_c: float
+    fast_read_min_firmware: int = 0
 
 
 class ControlTable:
@@ -210,6 +211,7 @@ def _load(path: Path) -> ControlTable:
         no_load_current_a=float(m["no_load_current_a"]),
         nominal_voltage_v=float(m["nominal_voltage_v"]),
         ambient_temperature_c=float(m["ambient_temperature_c"]),
+        fast_read_min_firmware=int(m.get("fast_read_min_firmware", 0)),
     )
     return ControlTable(info, [_register(e, path) for e in data["registers"]], path)
 

@@ -394,6 +394,8 @@ class BusServer:
                 servo.advance(now)
                 if servo.status_return_level == 0:
                     continue
+                if fast and servo.mem[servo.a_firmware] < servo.info.fast_read_min_firmware:
+                    continue  # too old for the fast reads: it stays silent
                 error, data = servo.read_wire(addr, n)
                 if fast:
                     segments.append((error | servo.error_byte, servo.id, data))

@@ -288,3 +288,13 @@ def test_history_records_wire_writes_with_timestamps(bus, c, limp):
     assert [v for _, v in hist] == [1, 0, 1]
     assert all(t0 <= t <= t1 for t, _ in hist)
     assert [t for t, _ in hist] == sorted(t for t, _ in hist)
+
+
+def test_fast_sync_read_needs_recent_firmware(bus, c):
+    reader = GroupSyncRead(c.port, c.ph, 132, 4)
+    reader.addParam(2)
+    assert reader.fastSyncRead() == COMM_SUCCESS
+    bus.write(2, "firmware_version", 44)  # XL430 needs 45+
+    assert reader.fastSyncRead() == COMM_RX_TIMEOUT
+    assert reader.txRxPacket() == COMM_SUCCESS  # plain SYNC_READ still works
+    bus.write(2, "firmware_version", 46)

@@ -66,8 +66,8 @@ def test_move_takes_the_time_the_profile_predicts(bus, c, until):
         # Mid-move the position lies on the planned trajectory (lag: a few ticks).
         lo = profile.at(before)[0] - vmax * 0.003 - 2
         hi = profile.at(after)[0] + 2
-        assert lo <= p <= hi
-        if after - t_goal > predicted / 3 and not checked_mid:
+        assert lo <= p <= hi, (before - t_goal, after - t_goal, lo, p, hi)
+        if predicted / 3 < after - t_goal < predicted * 0.7 and not checked_mid:
             checked_mid = True
             assert c.ph.read1ByteTxRx(c.port, 1, 122)[0] == 1  # Moving
             status = c.ph.read1ByteTxRx(c.port, 1, 123)[0]
@@ -78,7 +78,11 @@ def test_move_takes_the_time_the_profile_predicts(bus, c, until):
         before_prev = before
         time.sleep(0.01)
     arrived_after, arrived_before = before_prev - t_goal, after - t_goal
-    assert arrived_after - SLACK_S <= predicted <= arrived_before + SLACK_S
+    assert arrived_after - SLACK_S <= predicted <= arrived_before + SLACK_S, (
+        arrived_after,
+        predicted,
+        arrived_before,
+    )
     assert checked_mid and moving_seen
 
     def settled() -> bool:  # in position, profile done (the last tick rounds early)
