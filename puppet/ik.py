@@ -221,7 +221,7 @@ class _LimbGroup:
         return out, clamped
 
 
-def _pelvis_frames(marks: Mapping[str, np.ndarray], n_frames: int):
+def pelvis_frames(marks: Mapping[str, np.ndarray], n_frames: int):
     """Origin (F, 3) and rotation (F, 3, 3) of the model's pelvis, from its particles."""
     if "pelvis" in marks:
         origin = marks["pelvis"]
@@ -265,7 +265,7 @@ class Placement:
         marks = {k: np.asarray(v, dtype=np.float64).reshape(1, 3) for k, v in first.items()}
         self.names = tuple(marks)
         self.slot = {k: i for i, k in enumerate(self.names)}
-        origin, rot = _pelvis_frames(marks, 1)
+        origin, rot = pelvis_frames(marks, 1)
         self.rot0 = rot[0].copy()
         stacked = np.stack([marks[k][0] for k in self.names])
         self.start = (stacked - origin[0]) @ rot[0]
@@ -292,7 +292,7 @@ class Placement:
                 "a model's landmarks cannot change while it runs"
             )
         n_frames = marks[self.names[0]].shape[0]
-        origin, rot = _pelvis_frames(marks, n_frames)
+        origin, rot = pelvis_frames(marks, n_frames)
         stacked = np.stack([marks[k] for k in self.names], axis=1)  # (F, L, 3)
         local = np.matmul(stacked - origin[:, None, :], rot)  # rows: R^T (p - o)
         forward = rot.transpose(0, 2, 1) @ self.rot0[:, 0]
@@ -348,20 +348,21 @@ class IKMapper:
 
     def reset(self, first_landmarks: Mapping[str, np.ndarray]) -> None:
         """Start a live mapping: the model's first frame is the puppet's rest pose."""
-        self._placement = self._placement_for(_known(first_landmarks))
+        self._placement = self._placement_for(known_landmarks(first_landmarks))
 
     def map_frame(self, landmarks: Mapping[str, np.ndarray]) -> np.ndarray:
         """One live frame -> (J,) angles, same rules as `map_trajectory` after `reset`."""
         if self._placement is None:
             self.reset(landmarks)
         marks = {
-            k: np.asarray(v, dtype=np.float64).reshape(1, 3) for k, v in _known(landmarks).items()
+            k: np.asarray(v, dtype=np.float64).reshape(1, 3)
+            for k, v in known_landmarks(landmarks).items()
         }
         return self._solve(self._placement, marks, 1)[0]
 
     def map_trajectory(self, landmarks: Mapping[str, np.ndarray]) -> np.ndarray:
         """(F, 3) per landmark -> (F, J) angles; the first frame is the placement start."""
-        marks = {k: np.asarray(v, dtype=np.float64) for k, v in _known(landmarks).items()}
+        marks = {k: np.asarray(v, dtype=np.float64) for k, v in known_landmarks(landmarks).items()}
         if not marks:
             return np.broadcast_to(self.rest, (_frames(landmarks), len(self.rest))).copy()
         n_frames = {v.shape[0] for v in marks.values()}
@@ -419,6 +420,6 @@ def _frames(landmarks: Mapping[str, np.ndarray]) -> int:
     return 0
 
 
-def _known(landmarks: Mapping[str, np.ndarray]) -> dict[str, np.ndarray]:
+def known_landmarks(landmarks: Mapping[str, np.ndarray]) -> dict[str, np.ndarray]:
     """Only the body landmarks the mapper knows (a model may carry other particles)."""
     return {k: v for k, v in landmarks.items() if k in _LANDMARKS}

@@ -64,6 +64,12 @@ def add_render_arguments(parser: argparse.ArgumentParser) -> None:
         "--animate", metavar="GIF|MP4", help="write an animation (.gif; .mp4 needs ffmpeg)"
     )
     parser.add_argument(
+        "--puppet",
+        metavar="NAME|FILE",
+        default=None,
+        help="with --animate: draw this puppet's stick figure (IK of the landmarks, then FK)",
+    )
+    parser.add_argument(
         "--view",
         choices=("floor", "front", "side"),
         default=None,
@@ -125,6 +131,10 @@ def _render(args: argparse.Namespace, trajectory: Trajectory) -> int:
             print(f"wrote {pictures.plot(trajectory, args.plot, view=view)}")
         if args.animate:
             overlay = getattr(args, "overlay", None)  # a stick figure, set by --puppet
+            if overlay is None and getattr(args, "puppet", None):
+                from puppet.stick import StickOverlay
+
+                overlay = StickOverlay(args.puppet, trajectory.landmark_positions())
             path = pictures.animate(trajectory, args.animate, view=view, overlay=overlay)
             print(f"wrote {path}")
     return 0

@@ -1,0 +1,100 @@
+"""The puppet as a stick figure: line segments of a pose through forward kinematics.
+
+Used to draw the puppet beside (over) the particles in `puppet simulate --animate
+--puppet NAME`, and by anything else that wants to see a pose: `segments(description,
+angles)` gives puppet-frame segments; `StickOverlay` maps a particle trajectory through the
+IK mapper and draws the result in the model's own coordinates, anchored on the model's
+pelvis frame, so each puppet limb appears where the particles it follows are.
+"""
+
+from __future__ import annotations
+
+import itertools
+from collections.abc import Mapping
+
+import numpy as np
+
+from puppet.description import Description, load_description
+from puppet.fk import fk, side_suffix
+from puppet.ik import IKMapper, Placement, known_landmarks, pelvis_frames
+
+Segment = tuple[np.ndarray, np.ndarray]
+
+
+def _chains(description: Description) -> list[tuple[str, ...]]:
+    """Point names to join, in order, for each part of the figure."""
+    chains: list[tuple[str, ...]] = []
+    legs = [lb for lb in description.limbs if lb.kind == "leg"]
+    arms = [lb for lb in description.limbs if lb.kind == "arm"]
+    if len(legs) == 2:
+        chains.append((legs[0].landmarks[0], legs[1].landmarks[0]))
+    for lb in legs:
+        chains.append((*lb.landmarks, "toe" + side_suffix(lb)))
+    if arms:
+        chains.append(("pelvis", "chest"))
+        if "head" in description.segments:
+            chains.append(("chest", "head"))
+    if len(arms) == 2:
+        chains.append((arms[0].landmarks[0], arms[1].landmarks[0]))
+    for lb in arms:
+        chains.append(lb.landmarks)
+    return chains
+
+
+def segments(description: Description, angles: np.ndarray) -> list[Segment]:
+    """Line segments (puppet frame, metres) of one pose (J,)."""
+    points = fk(description, np.asarray(angles, dtype=np.float64))
+    out: list[Segment] = []
+    for chain in _chains(description):
+        for a, b in itertools.pairwise(chain):
+            out.append((points[a], points[b]))
+    return out
+
+
+class StickOverlay:
+    """``overlay(frame_index) -> segments`` for `sim.pictures.animate`, in model coordinates."""
+
+    def __init__(
+        self,
+        description: Description | str,
+        landmarks: Mapping[str, np.ndarray],
+        scale: float | None = None,
+    ):
+        if not isinstance(description, Description):
+            description = load_description(description)
+        self.description = description
+        marks = {k: np.asarray(v, dtype=np.float64) for k, v in known_landmarks(landmarks).items()}
+        self.mapper = IKMapper(description, scale=scale)
+        self.angles = self.mapper.map_trajectory(marks)
+        n = self.angles.shape[0]
+        self.points = fk(description, self.angles)  # puppet frame, (F, 3) each
+        if not marks:
+            self.origin = np.zeros((n, 3))
+            self.rot = np.broadcast_to(np.eye(3), (n, 3, 3))
+            self.scale, self.anchor_model, self.anchor_puppet = 1.0, np.zeros(3), np.zeros(3)
+            return
+        placement = Placement(
+            {k: v[0] for k, v in marks.items()},
+            scale,
+            description.reference_leg_length,
+            self.mapper.puppet_leg,
+        )
+        self.scale = placement.scale
+        self.origin, self.rot = pelvis_frames(marks, n)
+        rest = fk(description, description.rest)
+        names = [k for k in placement.names if k in rest]
+        # The figure's landmark centroid sits on the model's start centroid (pelvis frame).
+        self.anchor_model = placement.start[[placement.slot[k] for k in names]].mean(axis=0)
+        self.anchor_puppet = np.mean([rest[k] for k in names], axis=0)
+
+    def __call__(self, frame: int) -> list[Segment]:
+        rot, origin = self.rot[frame], self.origin[frame]
+
+        def to_model(p: np.ndarray) -> np.ndarray:
+            return origin + rot @ ((p - self.anchor_puppet) / self.scale + self.anchor_model)
+
+        out = []
+        for chain in _chains(self.description):
+            for a, b in itertools.pairwise(chain):
+                out.append((to_model(self.points[a][frame]), to_model(self.points[b][frame])))
+        return out
