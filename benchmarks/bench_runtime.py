@@ -1,15 +1,17 @@
 """Benchmark the performance runtime on the emulated bus with wire timing.
 
-Measures, for the default 16-servo puppet at 1 Mbps:
+For the default 16-servo puppet at 1 Mbps it measures:
 
 - the achieved loop rate and jitter (p50/p99 of how late each cycle started) dancing salsa
-  live (simulation -> IK -> driver -> take) at 100 Hz;
+  live (simulation -> IK -> driver -> take row every cycle) at 100 Hz, and the CPU time
+  per cycle split into simulation, IK, bus and recording;
 - the highest rate the loop sustains (achieved >= 99 % of target, overruns <= 1 %), found
-  by stepping up the rate, beside the computed wire ceiling for the same packets;
-- the CPU time per cycle split into simulation, IK, bus and recording.
+  by stepping the rate up in fractions of the computed wire ceiling, both dancing live and
+  replaying a take (where the reference costs nothing, so the loop and bus are measured).
 
-Run: ``python benchmarks/bench_runtime.py [--seconds 10] [--baud 1000000]``.
-Prints the machine it ran on; no figure here is asserted by a test.
+Run: ``python benchmarks/bench_runtime.py [--seconds 10] [--probe-seconds 3]``.
+Prints the machine it ran on; no figure here is asserted by a test. The machine is shared:
+compare figures from one run, not across runs.
 """
 
 from __future__ import annotations
@@ -19,6 +21,7 @@ import os
 import platform
 import sys
 import tempfile
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
@@ -26,11 +29,14 @@ import numpy as np
 from hardware.driver import wire
 from puppet.ik import IKMapper
 from puppet.runtime.performance import Performance, PerformanceConfig
-from puppet.runtime.rig import open_rig
-from puppet.runtime.sources import LiveSimulationSource
-from puppet.runtime.take import TakeWriter
+from puppet.runtime.rig import Rig, open_rig
+from puppet.runtime.sources import ArraySource, LiveSimulationSource, ReferenceSource
+from puppet.runtime.take import TakeWriter, read_take
 from sim.engine import Simulation
 from sim.model import load_model
+
+FRACTIONS = (0.5, 0.6, 0.7, 0.75, 0.8, 0.85, 0.9, 0.95)
+SourceFactory = Callable[[Rig, float], ReferenceSource]
 
 
 def machine() -> str:
@@ -42,39 +48,68 @@ def machine() -> str:
                 break
     except OSError:
         pass
+    load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
     return (
         f"{platform.platform()} | {cpu} x{os.cpu_count()} | python {platform.python_version()}"
-        f" | numpy {np.__version__}"
+        f" | numpy {np.__version__} | load average {load:.2f}"
     )
 
 
-def perform(baud: int, model, rate_hz: float, seconds: float, record_dir: Path) -> dict:
-    """One live dance on a fresh emulated bus (the driver's cycle budget follows the rate)."""
+def perform(
+    baud: int, make_source: SourceFactory, rate_hz: float, seconds: float, take_path: Path
+) -> dict:
+    """One performance on a fresh emulated bus (the driver's cycle budget follows the rate)."""
     with open_rig(None, baud, rate_hz=rate_hz) as rig:
         assert len(rig.joints) == 16, f"default puppet has {len(rig.joints)} servos"
-        return _perform(rig, model, rate_hz, seconds, record_dir)
+        source = make_source(rig, rate_hz)
+        take = TakeWriter(take_path, rig.joint_names, {"rate_hz": rate_hz}, force=True).open()
+        config = PerformanceConfig(rate_hz=rate_hz, duration_s=seconds, ramp_speed_rad_s=3.0)
+        perf = Performance(rig.bus, rig.joints, source, rig.rest_pose, config, take=take)
+        return perf.run().to_dict()
 
 
-def _perform(rig, model, rate_hz: float, seconds: float, record_dir: Path) -> dict:
-    mapper = IKMapper(rig.description)
-    source = LiveSimulationSource(Simulation(model), mapper, rig.joint_names, rate_hz)
-    take_path = record_dir / f"bench-{rate_hz:.0f}.csv"
-    take = TakeWriter(take_path, rig.joint_names, {"rate_hz": rate_hz}, force=True).open()
-    config = PerformanceConfig(rate_hz=rate_hz, duration_s=seconds)
-    stats = Performance(rig.bus, rig.joints, source, rig.rest_pose, config, take=take).run()
-    return stats.to_dict()
+def bus_alone(baud: int, cycles: int = 1000) -> str:
+    """Back-to-back `ServoBus.cycle` calls without the runtime: what the bus itself allows."""
+    with open_rig(None, baud, rate_hz=1000.0) as rig:
+        bus = rig.bus
+        goal = bus.read_present_rad()
+        with bus.torque():
+            t = np.array([bus.cycle(goal).t_total_s for _ in range(cycles)]) * 1e3
+    p50, p90, p99 = np.percentile(t, [50, 90, 99])
+    return (
+        f"bus alone, {cycles} cycles back to back: p50 {p50:.2f} ms ({1e3 / p50:.0f} Hz)"
+        f"  p90 {p90:.2f} ms  p99 {p99:.2f} ms"
+    )
+
+
+def live(verb: str) -> SourceFactory:
+    model = load_model(verb)
+
+    def make(rig: Rig, rate_hz: float) -> ReferenceSource:
+        mapper = IKMapper(rig.description)
+        return LiveSimulationSource(Simulation(model), mapper, rig.joint_names, rate_hz)
+
+    return make
+
+
+def replay(take_path: Path) -> SourceFactory:
+    take = read_take(take_path)
+
+    def make(rig: Rig, rate_hz: float) -> ReferenceSource:
+        return ArraySource(take.t, take.goal, take.joints, rig.joint_names, rate_hz, loop=20)
+
+    return make
 
 
 def line(label: str, d: dict) -> str:
-    cpu = d["cpu_us_per_cycle"]
+    cpu, wall = d["cpu_us_per_cycle"], d["wall_us_per_cycle"]
     return (
-        f"{label:<22} target {d['rate_hz_target']:7.1f} Hz"
-        f"  achieved {d['rate_hz_achieved']:7.1f} Hz"
-        f"  jitter p50 {d['jitter_us_p50']:6.1f} us  p99 {d['jitter_us_p99']:7.1f} us"
-        f"  overruns {d['overruns']:4d}  read failures {d['read_failures']}"
-        f"\n{'':<22} CPU us/cycle: sim {cpu['sim']:.1f}  ik {cpu['ik']:.1f}"
-        f"  bus {cpu['bus']:.1f}  record {cpu['record']:.1f}"
-        f"  (sim+ik+record = {100 * d['reference_cpu_fraction']:.2f} % of the period)"
+        f"{label:<24} target {d['rate_hz_target']:6.1f} Hz  achieved {d['rate_hz_achieved']:6.1f}"
+        f" Hz  jitter p50 {d['jitter_us_p50']:5.0f} us  p99 {d['jitter_us_p99']:5.0f} us"
+        f"  overruns {d['overruns']:3d}/{d['frames']}  read failures {d['read_failures']}"
+        f"\n{'':<24} CPU us/cycle: sim {cpu['sim']:.0f}  ik {cpu['ik']:.0f}  bus {cpu['bus']:.0f}"
+        f" (wall {wall['bus']:.0f})  record {cpu['record']:.0f}"
+        f"  -> sim+ik+record {100 * d['reference_cpu_fraction']:.1f} % of the period"
     )
 
 
@@ -82,6 +117,21 @@ def sustained(d: dict) -> bool:
     return d["rate_hz_achieved"] >= 0.99 * d["rate_hz_target"] and d["overruns"] <= 0.01 * max(
         1, d["frames"]
     )
+
+
+def probe(
+    label: str, baud: int, make: SourceFactory, ceiling_hz: float, seconds: float, tmp: Path
+) -> float | None:
+    best = None
+    for fraction in FRACTIONS:
+        rate = round(fraction * ceiling_hz, 1)
+        d = perform(baud, make, rate, seconds, tmp / "probe.csv")
+        ok = sustained(d)
+        print(line(f"{label} {fraction:.0%}", d) + ("" if ok else "   <- not sustained"))
+        if not ok:
+            break
+        best = rate
+    return best
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -93,32 +143,30 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
 
     print("machine:", machine())
-    n = 16
-    ceiling = wire.cycle_wire(n, args.baud, fast=True)
+    ceiling = wire.cycle_wire(16, args.baud, fast=True)
     print(
-        f"wire ceiling, {n} servos at {args.baud} bps, SYNC_WRITE + FAST_SYNC_READ: "
+        f"wire ceiling, 16 servos at {args.baud} bps, SYNC_WRITE + FAST_SYNC_READ: "
         f"{ceiling.total_s * 1e3:.3f} ms/cycle = {ceiling.ceiling_hz:.1f} Hz"
     )
-    model = load_model(args.verb)
-    with tempfile.TemporaryDirectory() as tmp:
-        d100 = perform(args.baud, model, 100.0, args.seconds, Path(tmp))
-        print(line("100 Hz", d100))
-        best = None
-        for fraction in (0.5, 0.6, 0.7, 0.75, 0.8, 0.85, 0.9, 0.95):
-            rate = round(fraction * ceiling.ceiling_hz, 1)
-            d = perform(args.baud, model, rate, args.probe_seconds, Path(tmp))
-            ok = sustained(d)
-            print(line(f"{fraction:.0%} of ceiling", d) + ("" if ok else "   <- not sustained"))
-            if not ok:
-                break
-            best = d
-        if best is not None:
-            print(
-                f"highest sustained rate: {best['rate_hz_target']:.1f} Hz = "
-                f"{100 * best['rate_hz_target'] / ceiling.ceiling_hz:.1f} % of the wire ceiling"
+    print(bus_alone(args.baud))
+    with tempfile.TemporaryDirectory() as name:
+        tmp = Path(name)
+        take = tmp / "salsa.csv"
+        d100 = perform(args.baud, live(args.verb), 100.0, args.seconds, take)
+        print(line(f"live {args.verb} 100 Hz", d100))
+        results = {}
+        for label, make in (("live", live(args.verb)), ("replay", replay(take))):
+            results[label] = probe(
+                label, args.baud, make, ceiling.ceiling_hz, args.probe_seconds, tmp
             )
+    for label, best in results.items():
+        if best is None:
+            print(f"{label}: no probed rate was sustained")
         else:
-            print("no probed rate was sustained")
+            print(
+                f"{label}: highest sustained rate {best:.1f} Hz = "
+                f"{100 * best / ceiling.ceiling_hz:.0f} % of the wire ceiling"
+            )
     return 0
 
 

@@ -68,7 +68,19 @@ class PerformanceConfig:
     watchdog_s: float = 0.1
     keep_going: bool = False
     silent_cycles: int = 10
-    spin_s: float = DEFAULT_SPIN_S
+    spin_s: float | None = None  # None: min(1 ms, a quarter of the period), see schedule
+
+    @property
+    def spin(self) -> float:
+        """How long before each deadline the loop stops sleeping and spins.
+
+        Measured on the project's 2-core machine under load: sleeping to the deadline wakes
+        0.1-4 ms late; spinning the last 1 ms keeps p99 jitter well under 1 ms at 100 Hz.
+        A quarter of the period at most, so fast loops keep most of their slack.
+        """
+        if self.spin_s is not None:
+            return self.spin_s
+        return min(DEFAULT_SPIN_S, 0.25 / self.rate_hz)
 
     def __post_init__(self) -> None:
         if not (math.isfinite(self.rate_hz) and self.rate_hz > 0):
@@ -270,7 +282,7 @@ class Performance:
         """Perform; always returns stats (exceptions propagate after torque is off)."""
         cfg = self.config
         stats = self.stats
-        schedule = FixedRateSchedule(cfg.rate_hz, spin_s=cfg.spin_s)
+        schedule = FixedRateSchedule(cfg.rate_hz, spin_s=cfg.spin)
         present = np.asarray(self.bus.read_present_rad(), dtype=float)
         if not np.all(np.isfinite(present)):
             silent = [self.table.label(i) for i in np.flatnonzero(~np.isfinite(present))]
@@ -377,7 +389,7 @@ def teach(
     status = status or StatusLine(enabled=False)
     stop = StopRequest()
     watch = Stopwatch()
-    schedule = FixedRateSchedule(rate_hz)
+    schedule = FixedRateSchedule(rate_hz, spin_s=PerformanceConfig(rate_hz=rate_hz).spin)
     limit = round(duration_s * rate_hz) if duration_s else None
     last = np.asarray(bus.read_present_rad(), dtype=float)
     try:

@@ -12,7 +12,10 @@ step with wall time.
 
 Sleeping: ``time.sleep`` on Linux wakes typically 50-100 us late (more under load). To keep
 sub-millisecond jitter the scheduler sleeps until ``spin_s`` before the deadline and then
-spins on the clock for the rest; `benchmarks/bench_runtime.py` measures the effect.
+spins on the clock for the rest. Measured here under load (300 cycles at 100 Hz, 1 ms of
+work each): no spin p99 0.8-4 ms, 0.3 ms spin p99 0.8-2 ms, 1 ms spin p99 0-0.7 ms; so
+1 ms is the default (`PerformanceConfig.spin` caps it at a quarter of the period).
+`benchmarks/bench_runtime.py` measures the whole loop.
 """
 
 from __future__ import annotations
@@ -21,7 +24,7 @@ import time
 from collections.abc import Callable
 from dataclasses import dataclass
 
-DEFAULT_SPIN_S = 0.0003
+DEFAULT_SPIN_S = 0.001
 
 
 @dataclass(frozen=True)
