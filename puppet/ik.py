@@ -143,22 +143,28 @@ class _LimbGroup:
         dd = np.maximum(_dot(d, d), _EPS)
         # Bend plane: the knee's offset from the hip-foot line, else the default forward
         # (and straight up if the foot lies along the default forward), blended continuously.
-        f0 = self._default_plane(forward, d, dd)
+        f0 = None if has_knee.all() else self._default_plane(forward, d, dd)
         f = f0
         if has_knee.any():
-            fk_ = _perp(knee, d, dd)
+            f = _perp(knee, d, dd)
             # The puppet's knee bends forward only (|hip yaw| < 90 degrees: the plane normal
             # keeps pointing left): a model knee behind the hip-foot line is mirrored in front
             # of it, which stays continuous as the knee circles the line. "In front" is along
-            # d x y, the sagittal forward perpendicular to the hip-foot line.
-            ahead_dir = np.stack((-d[..., 2], np.zeros_like(d[..., 0]), d[..., 0]), axis=-1)
-            ahead_dir = ahead_dir / np.maximum(_norm(ahead_dir), _EPS)[..., None]
-            ahead = _dot(fk_, ahead_dir)
-            fk_ = fk_ - (2.0 * np.minimum(ahead, 0.0))[..., None] * ahead_dir
-            fkn = _norm(fk_)
-            if fkn.min() < PLANE_TOL:
-                fk_ = fk_ + f0 * np.maximum(PLANE_TOL - fkn, 0.0)[..., None]
-            f = fk_ if has_knee.all() else np.where(has_knee[:, None], fk_, f0)
+            # d x y = (-dz, 0, dx), the sagittal forward perpendicular to the hip-foot line.
+            ahead = f[..., 2] * d[..., 0] - f[..., 0] * d[..., 2]
+            if ahead.min() < 0.0:
+                sagittal = d[..., 0] ** 2 + d[..., 2] ** 2
+                k = 2.0 * np.minimum(ahead, 0.0) / np.maximum(sagittal, _EPS)
+                f = f.copy()
+                f[..., 0] += k * d[..., 2]
+                f[..., 2] -= k * d[..., 0]
+            fn = _norm(f)
+            if fn.min() < PLANE_TOL:
+                if f0 is None:
+                    f0 = self._default_plane(forward, d, dd)
+                f = f + f0 * np.maximum(PLANE_TOL - fn, 0.0)[..., None]
+            if f0 is not None:
+                f = np.where(has_knee[:, None], f, f0)
         # The plane's normal (f x d) is the pitch axis after yaw and roll: Rz(yaw) Rx(roll) y.
         nx = f[..., 1] * d[..., 2] - f[..., 2] * d[..., 1]
         ny = f[..., 2] * d[..., 0] - f[..., 0] * d[..., 2]
@@ -223,21 +229,30 @@ class _LimbGroup:
 
 def pelvis_frames(marks: Mapping[str, np.ndarray], n_frames: int):
     """Origin (F, 3) and rotation (F, 3, 3) of the model's pelvis, from its particles."""
-    if "pelvis" in marks:
-        origin = marks["pelvis"]
-    elif "hip_l" in marks and "hip_r" in marks:
-        origin = 0.5 * (marks["hip_l"] + marks["hip_r"])
-    elif "foot_l" in marks and "foot_r" in marks:
+    names = tuple(marks)
+    stacked = np.stack([np.asarray(marks[k], dtype=np.float64) for k in names], axis=1)
+    return _frames_of(stacked, {k: i for i, k in enumerate(names)}, n_frames)
+
+
+def _frames_of(stacked: np.ndarray, slot: Mapping[str, int], n_frames: int):
+    """`pelvis_frames` on landmarks stacked (F, L, 3) in ``slot`` order."""
+    if "pelvis" in slot:
+        origin = stacked[:, slot["pelvis"]]
+    elif "hip_l" in slot and "hip_r" in slot:
+        origin = 0.5 * (stacked[:, slot["hip_l"]] + stacked[:, slot["hip_r"]])
+    elif "foot_l" in slot and "foot_r" in slot:
         # No pelvis or hips: the body is taken to travel over its feet (horizontally), so a
         # walk that moves away shows as legs alternating around the stand.
-        origin = 0.5 * (marks["foot_l"] + marks["foot_r"]) * np.array([1.0, 1.0, 0.0])
+        origin = 0.5 * (stacked[:, slot["foot_l"]] + stacked[:, slot["foot_r"]])
+        origin[:, 2] = 0.0
     else:
         origin = np.zeros((n_frames, 3))
-    if "hip_l" in marks and "hip_r" in marks:
-        h = marks["hip_l"] - marks["hip_r"]
-        yaw = np.arctan2(-h[:, 0], h[:, 1])
-        roll = np.arctan2(h[:, 2], np.hypot(h[:, 0], h[:, 1]))
-        cy, sy, cr, sr = np.cos(yaw), np.sin(yaw), np.cos(roll), np.sin(roll)
+    if "hip_l" in slot and "hip_r" in slot:
+        h = stacked[:, slot["hip_l"]] - stacked[:, slot["hip_r"]]
+        hxy = np.maximum(np.hypot(h[:, 0], h[:, 1]), _EPS)
+        hn = np.maximum(np.hypot(hxy, h[:, 2]), _EPS)
+        # yaw = atan2(-hx, hy), roll = atan2(hz, |hxy|), without the trigonometry.
+        cy, sy, cr, sr = h[:, 1] / hxy, -h[:, 0] / hxy, hxy / hn, h[:, 2] / hn
         rot = np.empty((n_frames, 3, 3))
         # Rz(yaw) Rx(roll): its columns are the pelvis's forward, left and up axes.
         rot[:, 0, 0], rot[:, 0, 1], rot[:, 0, 2] = cy, -sy * cr, sy * sr
@@ -251,8 +266,8 @@ def pelvis_frames(marks: Mapping[str, np.ndarray], n_frames: int):
 class Placement:
     """The model's start: where its landmarks were, in its own pelvis frame, and the scale.
 
-    ``names`` fixes the order of the landmarks this placement knows; displacements come back
-    as one (F, L, 3) array in that order.
+    ``names`` fixes the order of the landmarks this placement knows; frames come in and
+    displacements go out as (F, L, 3) arrays in that order.
     """
 
     def __init__(
@@ -262,13 +277,13 @@ class Placement:
         reference_leg: float,
         puppet_leg: float,
     ):
-        marks = {k: np.asarray(v, dtype=np.float64).reshape(1, 3) for k, v in first.items()}
+        marks = {k: np.asarray(v, dtype=np.float64).reshape(3) for k, v in first.items()}
         self.names = tuple(marks)
         self.slot = {k: i for i, k in enumerate(self.names)}
-        origin, rot = pelvis_frames(marks, 1)
+        stacked = np.stack([marks[k] for k in self.names])[None] if marks else np.zeros((1, 0, 3))
+        origin, rot = _frames_of(stacked, self.slot, 1)
         self.rot0 = rot[0].copy()
-        stacked = np.stack([marks[k][0] for k in self.names])
-        self.start = (stacked - origin[0]) @ rot[0]
+        self.start = (stacked[0] - origin[0]) @ rot[0]
         if scale is None:
             legs = []
             for side in ("_l", "_r"):
@@ -282,18 +297,21 @@ class Placement:
             raise PuppetError(f"--scale must be a positive number, got {scale!r}")
         self.scale = float(scale)
 
-    def displacements(self, marks: Mapping[str, np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
+    def stack(self, marks: Mapping[str, np.ndarray]) -> np.ndarray:
+        """Frames (F, 3) per landmark -> (F, L, 3) in this placement's order."""
+        try:
+            return np.stack([marks[k] for k in self.names], axis=1)
+        except KeyError as exc:
+            raise PuppetError(
+                f"landmark {exc.args[0]!r} was in the first frame but is missing now; "
+                "a model's landmarks cannot change while it runs"
+            ) from None
+
+    def displacements(self, stacked: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Scaled displacements from the start (F, L, 3) in the model's pelvis frame, and the
         model's starting forward as seen from its pelvis now (F, 3): R(t)^T R(0) x."""
-        missing = [k for k in self.names if k not in marks]
-        if missing:
-            raise PuppetError(
-                f"landmark {missing[0]!r} was in the first frame but is missing now; "
-                "a model's landmarks cannot change while it runs"
-            )
-        n_frames = marks[self.names[0]].shape[0]
-        origin, rot = pelvis_frames(marks, n_frames)
-        stacked = np.stack([marks[k] for k in self.names], axis=1)  # (F, L, 3)
+        n_frames = stacked.shape[0]
+        origin, rot = _frames_of(stacked, self.slot, n_frames)
         local = np.matmul(stacked - origin[:, None, :], rot)  # rows: R^T (p - o)
         forward = rot.transpose(0, 2, 1) @ self.rot0[:, 0]
         return self.scale * (local - self.start), forward
@@ -354,11 +372,15 @@ class IKMapper:
         """One live frame -> (J,) angles, same rules as `map_trajectory` after `reset`."""
         if self._placement is None:
             self.reset(landmarks)
-        marks = {
-            k: np.asarray(v, dtype=np.float64).reshape(1, 3)
-            for k, v in known_landmarks(landmarks).items()
-        }
-        return self._solve(self._placement, marks, 1)[0]
+        placement = self._placement
+        try:
+            stacked = np.array([[landmarks[k] for k in placement.names]], dtype=np.float64)
+        except KeyError as exc:
+            raise PuppetError(
+                f"landmark {exc.args[0]!r} was in the first frame but is missing now; "
+                "a model's landmarks cannot change while it runs"
+            ) from None
+        return self._solve(placement, stacked)[0]
 
     def map_trajectory(self, landmarks: Mapping[str, np.ndarray]) -> np.ndarray:
         """(F, 3) per landmark -> (F, J) angles; the first frame is the placement start."""
@@ -368,11 +390,10 @@ class IKMapper:
         n_frames = {v.shape[0] for v in marks.values()}
         if len(n_frames) != 1:
             raise PuppetError(f"landmark trajectories differ in length: {sorted(n_frames)}")
-        n = n_frames.pop()
-        if n == 0:
+        if n_frames.pop() == 0:
             return np.empty((0, len(self.joint_names)))
         placement = self._placement_for({k: v[0] for k, v in marks.items()})
-        return self._solve(placement, marks, n)
+        return self._solve(placement, placement.stack(marks))
 
     def _plan(self, placement: Placement) -> list:
         """Per limb group: which landmark slots feed it and which limbs are active."""
@@ -389,10 +410,11 @@ class IKMapper:
             self._plans[key] = plan
         return self._plans[key]
 
-    def _solve(self, placement: Placement, marks: dict[str, np.ndarray], n: int) -> np.ndarray:
+    def _solve(self, placement: Placement, stacked: np.ndarray) -> np.ndarray:
+        n = stacked.shape[0]
         if not placement.names:
             return np.broadcast_to(self.rest, (n, len(self.rest))).copy()
-        disp, forward = placement.displacements(marks)
+        disp, forward = placement.displacements(stacked)
         # A zero row for landmarks the model lacks (slot -1 picks it).
         disp = np.concatenate((disp, np.zeros((n, 1, 3))), axis=1)
         angles = np.broadcast_to(self.rest, (n, len(self.rest))).copy()

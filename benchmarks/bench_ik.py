@@ -1,0 +1,100 @@
+"""IK mapper throughput for the default puppet: vectorised batch vs frame by frame.
+
+    python benchmarks/bench_ik.py [--verb salsa] [--seconds 60] [--rate 100]
+
+The landmarks come from a real simulation of a built-in verb (salsa has all 13 landmarks,
+so every limb of the puppet is solved). Targets (issue 6): 60 s at 100 Hz (6000 frames) in
+under 50 ms batch; one live frame (`map_frame`) in under 200 us. Both are measured in the
+same run, side by side; times are medians over repeats (the machine is shared).
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import platform
+import statistics
+import time
+
+import numpy as np
+
+from puppet.fk import fk
+from puppet.ik import IKMapper
+from sim.engine import Simulation
+from sim.model import load_model
+
+
+def machine() -> str:
+    cpu = platform.processor() or platform.machine()
+    try:
+        with open("/proc/cpuinfo") as fh:
+            for line in fh:
+                if line.startswith("model name"):
+                    cpu = line.split(":", 1)[1].strip()
+                    break
+    except OSError:
+        pass
+    return (
+        f"{platform.platform()} | {cpu} | {os.cpu_count()} CPUs | Python "
+        f"{platform.python_version()} | NumPy {np.__version__}"
+    )
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--verb", default="salsa")
+    parser.add_argument("--seconds", type=float, default=60.0)
+    parser.add_argument("--rate", type=float, default=100.0)
+    parser.add_argument("--repeats", type=int, default=7)
+    args = parser.parse_args()
+
+    trajectory = Simulation(load_model(args.verb)).run(args.seconds, args.rate)
+    marks = trajectory.landmark_positions()
+    frames = len(trajectory)
+    mapper = IKMapper("dancer")
+    print(f"machine: {machine()}")
+    print(
+        f"puppet dancer ({len(mapper.joint_names)} joints), verb {args.verb}: {frames} frames "
+        f"({args.seconds:g} s at {args.rate:g} Hz), landmarks {', '.join(sorted(marks))}"
+    )
+
+    batch_times = []
+    for _ in range(args.repeats):
+        t0 = time.perf_counter()
+        batch = mapper.map_trajectory(marks)
+        batch_times.append(time.perf_counter() - t0)
+    batch_s = statistics.median(batch_times)
+
+    rows = [{k: v[f] for k, v in marks.items()} for f in range(frames)]
+    mapper.reset(rows[0])
+    per_frame = np.empty(frames)
+    live = np.empty_like(batch)
+    for f, row in enumerate(rows):
+        t0 = time.perf_counter()
+        live[f] = mapper.map_frame(row)
+        per_frame[f] = time.perf_counter() - t0
+    agree = float(np.abs(live - batch).max())
+
+    fk_times = []
+    for _ in range(args.repeats):
+        t0 = time.perf_counter()
+        fk(mapper.description, batch)
+        fk_times.append(time.perf_counter() - t0)
+
+    frame_us = float(np.median(per_frame) * 1e6)
+    print(
+        f"batch map_trajectory: {batch_s * 1e3:8.2f} ms for {frames} frames "
+        f"= {frames / batch_s:12,.0f} frames/s   (target < 50 ms for 6000)"
+    )
+    print(
+        f"live  map_frame:      {frame_us:8.1f} us per frame median, p99 "
+        f"{np.percentile(per_frame, 99) * 1e6:.1f} us = {1e6 / frame_us:12,.0f} frames/s"
+        "   (target < 200 us)"
+    )
+    print(f"batch / live speed-up: {frame_us * 1e-6 * frames / batch_s:.0f}x (same run)")
+    print(f"FK of the batch: {statistics.median(fk_times) * 1e3:.2f} ms")
+    print(f"live vs batch max difference: {agree:.2e} rad; clamps: {sum(mapper.clamps.values())}")
+
+
+if __name__ == "__main__":
+    main()
