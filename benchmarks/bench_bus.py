@@ -62,8 +62,18 @@ def wire_ceiling_s(n: int, baud: int, fast: bool, return_delay_s: float = 0.0) -
     return (write + read_inst + reply) * 10 / baud + delays
 
 
-def measure(n: int, cycles: int, wire_time: bool, baud: int, fast: bool) -> tuple[list[float], int]:
-    """Cycle times of the successful cycles, and the number of failed cycles."""
+def cpu_s(pid: int) -> float:
+    """User + system CPU seconds a process has used (from /proc; Linux)."""
+    with open(f"/proc/{pid}/stat") as f:
+        fields = f.read().rsplit(")", 1)[1].split()
+    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+
+
+def measure(
+    n: int, cycles: int, wire_time: bool, baud: int, fast: bool
+) -> tuple[list[float], int, float, float]:
+    """Successful cycle times, failed cycles, and CPU per cycle of the emulator and the client
+    (CPU time is far less sensitive than wall time to other load on this shared machine)."""
     specs = [
         ServoSpec(i, registers={"return_delay_time": 0, "torque_enable": 1})
         for i in range(1, n + 1)
@@ -82,6 +92,8 @@ def measure(n: int, cycles: int, wire_time: bool, baud: int, fast: bool) -> tupl
         times = []
         failures = 0
         for k in range(cycles + 50):
+            if k == 50:
+                emu_cpu0, cli_cpu0 = cpu_s(bus.pid), time.process_time()
             goal = 2048 + (k % 200)
             for i in range(1, n + 1):
                 writer.changeParam(i, goal.to_bytes(4, "little"))
@@ -94,17 +106,22 @@ def measure(n: int, cycles: int, wire_time: bool, baud: int, fast: bool) -> tupl
                 print(f"      cycle {k}: {ph.getTxRxResult(result)}; {bus.counters()}")
             elif k >= 50:
                 times.append(t1 - t0)
+        emu_cpu = (cpu_s(bus.pid) - emu_cpu0) / cycles
+        cli_cpu = (time.process_time() - cli_cpu0) / cycles
         port.closePort()
-    return times, failures
+    return times, failures, emu_cpu, cli_cpu
 
 
-def summary(result: tuple[list[float], int]) -> str:
-    times, failures = result
+def summary(result: tuple[list[float], int, float, float]) -> str:
+    times, failures, emu_cpu, cli_cpu = result
     times = sorted(times)
     med = statistics.median(times)
     p90 = times[int(0.9 * (len(times) - 1))]
     failed = f"  {failures} failed" if failures else ""
-    return f"median {med * 1e6:7.0f} us  p90 {p90 * 1e6:7.0f} us  ({1 / med:6.0f} Hz){failed}"
+    return (
+        f"median {med * 1e6:6.0f} us  p90 {p90 * 1e6:6.0f} us  ({1 / med:5.0f} Hz)  "
+        f"cpu/cycle emulator {emu_cpu * 1e6:4.0f} us, sdk {cli_cpu * 1e6:4.0f} us{failed}"
+    )
 
 
 def main() -> int:

@@ -66,7 +66,7 @@ from hardware.protocol import (
 )
 
 TICK_S = 0.005
-SPIN_S = 0.0008  # busy-wait the last stretch before a timed reply (select is too coarse)
+SPIN_S = 0.0003  # busy-wait the last stretch before a timed reply (select is too coarse)
 HISTORY_MAX = 200_000
 TCGETS2 = 0x802C542A  # Linux <asm-generic/ioctls.h>, struct termios2 is 44 bytes
 _TERMIOS2 = struct.Struct("36xII")
@@ -336,9 +336,10 @@ class BusServer:
                 return replies
             addr, n = _u16(p, 0), _u16(p, 2)
             step = n + 1
+            get = group.get
             for off in range(4, len(p) - n, step):
-                for servo in group.get(p[off], ()):
-                    servo.heard(now)
+                for servo in get(p[off], ()):
+                    servo.watchdog_heard = now
                     servo.write_wire(addr, p[off + 1 : off + step], now)
             return replies
         if inst in (I.SYNC_READ, I.FAST_SYNC_READ):

@@ -119,6 +119,7 @@ class Servo:
         self.velocity = 0.0  # horn velocity, ticks/s in the present frame
         self.accel = 0.0
         self.profile = Profile.hold(0.0)
+        self._traj: tuple = (None, 0.0, 0.0, 0.0, True)  # last profile evaluation, reused
         self.velocity_target = 0.0
         self.temperature = self.info.ambient_temperature_c
         self.voltage = self.info.nominal_voltage_v
@@ -265,20 +266,31 @@ class Servo:
         if error:
             return error
         self.advance(now)
-        if any(r.name == "torque_enable" for r in touched) and self.mem[self.a_hw]:
-            off = self.a_torque - address
-            if data[off]:
-                return ErrorNumber.RESULT_FAIL
-        self.mem[address : address + len(data)] = data
+        mem = self.mem
+        off = self.a_torque - address
+        if mem[self.a_hw] and 0 <= off < len(data) and data[off]:
+            return ErrorNumber.RESULT_FAIL  # a latched shutdown error: torque stays off
+        mem[address : address + len(data)] = data
         self._after_write(touched, now)
-        self.stale = True
-        if self._on_write is not None:
+        on_write = self._on_write
+        if on_write is not None:
             for reg in touched:
-                self._on_write(self, reg.name, self.get(reg.name), now)
+                start = reg.address - address
+                on_write(self, reg.name, reg.decode(data[start : start + reg.size]), now)
         return 0
 
     def _after_write(self, touched: Sequence[Register], now: float) -> None:
-        names = [r.name for r in touched]
+        """Side effects of registers just written (in the firmware's order)."""
+        self.idle = False
+        self.stale = True
+        names = [r.name for r in touched] if len(touched) > 1 else None
+        if names is None:  # the common case: one register (a goal, usually)
+            name = touched[0].name
+            if name == "goal_position":
+                if self.mem[self.a_torque] == 1:
+                    self._plan_goal(now)
+                return
+            names = [name]
         if "torque_enable" in names:
             self._torque_changed(now)
         if "operating_mode" in names:
@@ -290,8 +302,6 @@ class Servo:
             self._plan_goal(now)
         if "goal_velocity" in names:
             self.velocity_target = self.get("goal_velocity") * VELOCITY_UNIT
-        self.idle = False
-        self.stale = True
 
     # --- frames -------------------------------------------------------------------------
     @property
@@ -391,6 +401,7 @@ class Servo:
         q = self.present_q()
         if mode in (3, 4, 5):
             target, tv, done = self.profile.at(now)
+            self._traj = (self.profile, now, target, tv, done)
             alpha = 1.0 - math.exp(-dt / LAG_S)
             newq = q + (target - q) * alpha
             if done and abs(target - newq) < 0.5:
@@ -484,7 +495,11 @@ class Servo:
         vel = round(self.velocity / VELOCITY_UNIT)
         _I32.pack_into(mem, self.a_present_velocity, vel)
         profile = self.profile
-        traj_p, traj_v, done = profile.at(self.t)
+        cached = self._traj
+        if cached[0] is profile and cached[1] == self.t:
+            traj_p, traj_v, done = cached[2], cached[3], cached[4]
+        else:
+            traj_p, traj_v, done = profile.at(self.t)
         _I32.pack_into(mem, self.a_pos_traj, round(traj_p) + offset)
         _I32.pack_into(mem, self.a_vel_traj, round(traj_v / VELOCITY_UNIT))
         mem[self.a_moving] = 1 if abs(vel) > _I32.unpack_from(mem, self.a_threshold)[0] else 0
