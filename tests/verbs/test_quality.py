@@ -1,0 +1,108 @@
+"""The paper's qualities: each changes masses, stiffness, damping or the start, with a
+measurable effect, and never the tempo."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from sim.errors import ModelError
+from sim.model import load_model
+from sim.verbs import REGISTRY
+from sim.verbs.quality import efforts
+
+
+def peak_acceleration(traj, particle: str) -> float:
+    dt = float(traj.t[1] - traj.t[0])
+    a = np.diff(traj.position(particle), n=2, axis=0) / dt**2
+    return float(np.linalg.norm(a, axis=1).max())
+
+
+def test_heavy_carries_more_energy_than_light_at_the_same_tempo(run, measure):
+    light = run("sway", 3.0, 1000.0, tempo=100.0, quality=("light",))
+    heavy = run("sway", 3.0, 1000.0, tempo=100.0, quality=("heavy",))
+    assert heavy.total[0] == pytest.approx(4.0 * light.total[0], rel=1e-9)  # masses x2 / x0.5
+    for traj in (light, heavy):
+        y = traj.position("basin")[:, 1]
+        assert measure.period(traj.t, y, 0.0) == pytest.approx(1.2, rel=0.01)
+
+
+def test_heavy_squats_with_more_weight_on_the_same_depth(run):
+    light = run("squat-down", 5.0, 100.0, quality=("light",))
+    heavy = run("squat-down", 5.0, 100.0, quality=("heavy",))
+    for traj in (light, heavy):
+        assert traj.position("hip")[-1, 2] == pytest.approx(0.75, abs=0.005)
+    drop = [traj.total[0] - traj.total[-1] for traj in (light, heavy)]
+    assert drop[1] > 3.0 * drop[0]  # four times the mass gives its weight to the floor
+
+
+def test_sudden_has_higher_peak_acceleration_than_sustained(run, measure):
+    for name, particle in (("sway", "basin"), ("turn", "hip_l"), ("walk", "foot_r")):
+        sudden = run(name, 3.0, 1000.0, tempo=100.0, quality=("sudden",))
+        sustained = run(name, 3.0, 1000.0, tempo=100.0, quality=("sustained",))
+        assert peak_acceleration(sudden, particle) > 1.5 * peak_acceleration(sustained, particle), (
+            name
+        )
+    # the tempo stays: sway's lateral period in both
+    for quality in ("sudden", "sustained"):
+        traj = run("sway", 3.0, 1000.0, tempo=100.0, quality=(quality,))
+        y = traj.position("basin")[:, 1]
+        assert measure.period(traj.t, y, 0.0) == pytest.approx(1.2, rel=0.01)
+
+
+def test_sudden_squat_settles_faster_than_sustained(run):
+    def still_after(traj) -> float:
+        z = traj.position("hip")[:, 2]
+        moving = np.abs(z - z[-1]) > 0.002
+        return float(traj.t[np.flatnonzero(moving)[-1]])
+
+    sudden = run("squat-down", 5.0, 100.0, quality=("sudden",))
+    sustained = run("squat-down", 5.0, 100.0, quality=("sustained",))
+    assert still_after(sudden) < 0.6 * still_after(sustained)
+
+
+def test_stressed_arm_is_jerkier_and_quicker_than_soft(run, measure):
+    def finger_jerk(traj) -> float:
+        dt = float(traj.t[1] - traj.t[0])
+        j = np.diff(traj.position("finger"), n=3, axis=0) / dt**3
+        return float(np.sqrt(np.mean(np.sum(j**2, axis=1))))
+
+    soft = run("develop", 4.0, 1000.0, quality=("soft",))
+    stressed = run("develop", 4.0, 1000.0, quality=("stressed",))
+    assert finger_jerk(stressed) > 1.5 * finger_jerk(soft)
+
+    def delay(traj) -> float:
+        return measure.onset(traj, "finger", 0.002) - measure.onset(traj, "hand", 0.002)
+
+    assert delay(soft) > 1.5 * delay(stressed)
+
+
+def test_bound_legs_keep_their_length_better_than_free(run):
+    def worst_stretch(traj) -> float:
+        hip, knee = traj.position("hip"), traj.position("knee")
+        length = np.linalg.norm(hip - knee, axis=1)
+        return float(np.abs(length / length[0] - 1.0).max())
+
+    free = run("squat-down", 5.0, 100.0, quality=("free",))
+    bound = run("squat-down", 5.0, 100.0, quality=("bound",))
+    assert worst_stretch(bound) < 0.5 * worst_stretch(free)
+
+
+def test_quality_words_map_onto_efforts():
+    assert efforts(["light", "sudden", "free"]) == {"weight": -1, "time": 1, "flow": -1}
+    assert efforts(["soft"]) == efforts(["free"])
+    assert efforts(["stressed"]) == efforts(["bound"])
+    with pytest.raises(ModelError, match="contradict"):
+        efforts(["light", "heavy"])
+    with pytest.raises(ModelError, match="unknown"):
+        load_model("sway", None, None, ["wobbly"])
+
+
+def test_quality_changes_physics_parameters_not_the_output(run):
+    """A quality shows up in the model document (masses, stiffness...), as a model."""
+    plain = REGISTRY["sway"].build({}, 100.0, ())
+    heavy = REGISTRY["sway"].build({}, 100.0, ("heavy",))
+    assert heavy["mass"][0]["mass"] == pytest.approx(2 * plain["mass"][0]["mass"])
+    k_plain = plain["link"][0]["stiffness"]
+    assert heavy["link"][0]["stiffness"] == pytest.approx(2 * k_plain)  # tempo kept
+    assert heavy["params"]["weight"] == 1.0
