@@ -20,6 +20,7 @@ import socket
 import subprocess
 import sys
 import threading
+import weakref
 from collections.abc import Sequence
 from pathlib import Path
 
@@ -28,6 +29,17 @@ from hardware.errors import HardwareError
 
 _LIVE: set[int] = set()  # pids of emulator processes started here and not yet reaped
 _PACKAGE_ROOT = str(Path(__file__).resolve().parents[2])
+
+
+def _reap(sock: socket.socket, proc: subprocess.Popen) -> None:
+    """Last resort for a bus dropped without close(): EOF makes the child exit."""
+    sock.close()
+    try:
+        proc.wait(timeout=5)
+    except subprocess.TimeoutExpired:
+        proc.kill()
+        proc.wait()
+    _LIVE.discard(proc.pid)
 
 
 def live_emulators() -> set[int]:
@@ -71,6 +83,7 @@ class EmulatedBus:
         self._timeout = startup_timeout_s
         self._proc: subprocess.Popen | None = None
         self._sock: socket.socket | None = None
+        self._finalizer: weakref.finalize | None = None
         self._buf = b""
         self._lock = threading.Lock()
         self.port = ""
@@ -91,6 +104,7 @@ class EmulatedBus:
         child.close()
         _LIVE.add(self._proc.pid)
         self._sock = parent
+        self._finalizer = weakref.finalize(self, _reap, parent, self._proc)
         parent.settimeout(self._timeout)
         try:
             parent.sendall(json.dumps(self._config).encode() + b"\n")
@@ -108,6 +122,9 @@ class EmulatedBus:
 
     def close(self) -> None:
         """Stop the process and close the pty; safe to call twice."""
+        if self._finalizer is not None:
+            self._finalizer.detach()
+            self._finalizer = None
         if self._sock is not None:
             try:
                 self._sock.close()  # EOF: the emulator leaves its loop and closes the pty

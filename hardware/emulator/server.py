@@ -6,8 +6,10 @@ scheduled faults) advance with or without traffic. The client (dynamixel-sdk on 
 opens the pty slave like any serial port.
 
 Line speed: the client's baud rate is read from the pty with the TCGETS2 ioctl (exact
-bits per second, custom rates too) on every incoming chunk; a servo hears and answers only
-packets sent at its own Baud Rate register's speed.
+bits per second, custom rates such as 4.5 Mbps too) on every incoming chunk; a servo hears
+and answers only packets sent at its own Baud Rate register's speed. Checked on Linux 6.x:
+after pyserial sets a speed on the slave, tcgetattr/TCGETS2 on the master *and* on the
+slave both report it; the master is used (the emulator's own end).
 
 Timing (``wire_time``):
 - off (default): replies are written as soon as the instruction is decoded; Return Delay

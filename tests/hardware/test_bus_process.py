@@ -156,6 +156,17 @@ def test_context_exit_stops_the_process_cleanly():
         os.kill(pid, 0)
 
 
+def test_a_dropped_bus_does_not_leak_its_process():
+    import gc
+
+    bus = EmulatedBus([ServoSpec(1)]).start()
+    pid = bus.pid
+    del bus
+    gc.collect()
+    with pytest.raises(ProcessLookupError):
+        os.kill(pid, 0)
+
+
 def test_emulator_exits_when_its_parent_dies():
     script = (
         "import sys, time\n"

@@ -233,3 +233,20 @@ def test_velocity_mode_and_telemetry(bus, c, until):
     assert c.ph.read2ByteTxRx(c.port, 1, 144)[0] == 50  # XL330: 5.0 V
     assert c.ph.write2ByteTxRx(c.port, sid, 102, 0)[1] == ErrorNumber.ACCESS  # no register
     assert c.ph.write4ByteTxRx(c.port, sid, 102, 0)[1] == ErrorNumber.DATA_LENGTH  # half of 104
+
+
+def test_extended_mode_goes_multi_turn(bus, c, until):
+    sid = 2
+    bus.write(sid, "torque_enable", 0)
+    bus.write(sid, "operating_mode", 4)
+    bus.write(sid, "velocity_limit", 2047)  # fast, to keep the test short
+    bus.move_by_hand(sid, 0)
+    assert c.ph.write1ByteTxRx(c.port, sid, 64, 1) == (COMM_SUCCESS, 0)
+    goal = -(2 * 4096 + 100)
+    assert c.ph.write4ByteTxRx(c.port, sid, 116, goal & 0xFFFFFFFF) == (COMM_SUCCESS, 0)
+    assert until(lambda: position(c, sid) == goal, 3.0)
+    bus.write(sid, "torque_enable", 0)
+    bus.write(sid, "operating_mode", 3)
+    assert c.ph.write1ByteTxRx(c.port, sid, 64, 1) == (COMM_SUCCESS, 0)
+    assert position(c, sid) == goal % 4096  # position mode: one turn again
+    assert c.ph.write1ByteTxRx(c.port, sid, 64, 0) == (COMM_SUCCESS, 0)
