@@ -2,8 +2,9 @@
 
 What it does, in the order the prompts ask (docs/puppet-format.md has the same list):
 
-1. Find every servo the description names (ID and model) and turn torque off.
-   Homing offsets are set to 0 so positions read as the raw encoder.
+1. Find every servo the description names (ID and model) and turn torque off. Positions
+   are read less each servo's present homing offset (the raw encoder frame); nothing is
+   written to a servo's EEPROM until the end.
 2. Zero pose: the person poses the puppet (legs straight down, feet forward, arms hanging)
    and confirms; every joint's raw tick there is its zero.
 3. Per joint: range of motion. The person moves the joint gently to both ends while the
@@ -18,7 +19,8 @@ What it does, in the order the prompts ask (docs/puppet-format.md has the same l
    homing offset moves its middle to 2048, so position mode and the servo-side position
    limits work; otherwise the offset stays 0.
 6. The servos get their homing offsets and Min/Max Position Limits (EEPROM, torque off);
-   the file is written atomically and the previous file kept as a backup.
+   if any write fails, the previous values are put back and no file is written. Then the
+   file is written atomically and the previous file kept as a backup.
 
 Input and output are injected (`Console`), so tests drive it with scripted answers and
 scripted hand moves on the emulated bus; servo access is injected too (`ServoAccess`).
@@ -302,13 +304,17 @@ def calibrate(
     say("All servos answer. Turning torque off: the puppet goes limp, support it.")
     for j in description.joints:
         access.write(j.servo_id, "torque_enable", 0)
-    for j in description.joints:
-        access.write(j.servo_id, "homing_offset", 0)
+    # Read in the raw encoder frame: present position less the offset the servo has now.
+    offsets = {j.name: access.read(j.servo_id, "homing_offset") for j in description.joints}
+
+    def raw(j: Joint) -> int:
+        return access.read(j.servo_id, "present_position") - offsets[j.name]
+
     say("")
     say("Step 1 of 3: the zero pose.")
     say("  Legs straight down, feet pointing forward, arms hanging straight at the sides.")
     console.ask("Put the puppet in its zero pose, hold it still, then press Enter:")
-    zero = {j.name: access.read(j.servo_id, "present_position") for j in description.joints}
+    zero = {j.name: raw(j) for j in description.joints}
     trackers = {j.name: _Tracker(zero[j.name]) for j in description.joints}
     say("Zero pose recorded.")
 
@@ -316,14 +322,14 @@ def calibrate(
     for n, j in enumerate(description.joints, 1):
         tracker = trackers[j.name]
         z = zero[j.name]
-        seen = [tracker.update(access.read(j.servo_id, "present_position"))] * 2
+        seen = [tracker.update(raw(j))] * 2
         say("")
         say(f"Step 2 of 3, joint {n}/{len(description.joints)}: {j.name} (servo {j.servo_id}).")
         use_description = False
         while True:
 
             def poll(j=j, tracker=tracker, seen=seen, z=z) -> str:
-                now = tracker.update(access.read(j.servo_id, "present_position"))
+                now = tracker.update(raw(j))
                 seen[0], seen[1] = min(seen[0], now), max(seen[1], now)
                 return (
                     f"{j.name}: {(now - z) / TICKS_PER_RAD:+.3f} rad from zero, "
@@ -355,7 +361,7 @@ def calibrate(
             if answer in ("+", "-"):
                 direction = 1 if answer == "+" else -1
                 break
-            moved = tracker.update(access.read(j.servo_id, "present_position")) - z
+            moved = tracker.update(raw(j)) - z
             if abs(moved) >= MIN_DIRECTION_TICKS:
                 direction = 1 if moved > 0 else -1
                 break
@@ -374,15 +380,35 @@ def calibrate(
 
     say("")
     say("Step 3 of 3: writing homing offsets and servo-side position limits.")
-    for cj in calibrated:
-        lo, hi = servo_limits(cj)
-        access.write(cj.servo_id, "homing_offset", cj.homing_offset)
-        access.write(cj.servo_id, "min_position_limit", lo)
-        access.write(cj.servo_id, "max_position_limit", hi)
+    _write_servo_side(access, calibrated, say)
     out_path = Path(out_path)
     backup = save_calibration(out_path, description.name, calibrated)
     say(f"Wrote {out_path}" + (f" (previous file kept as {backup.name})" if backup else "") + ".")
     return Calibration(description.name, tuple(calibrated), out_path)
+
+
+_EEPROM = ("homing_offset", "min_position_limit", "max_position_limit")
+
+
+def _write_servo_side(access: ServoAccess, joints: list[JointServo], say) -> None:
+    """Homing offsets and position limits for every servo, or none: on a failed write the
+    previous values are put back (best effort) before the error is raised."""
+    before = {j.servo_id: [access.read(j.servo_id, r) for r in _EEPROM] for j in joints}
+    try:
+        for j in joints:
+            lo, hi = servo_limits(j)
+            for reg, value in zip(_EEPROM, (j.homing_offset, lo, hi), strict=True):
+                access.write(j.servo_id, reg, value)
+    except HardwareError as exc:
+        for sid, values in before.items():
+            for reg, value in zip(_EEPROM, values, strict=True):
+                try:
+                    access.write(sid, reg, value)
+                except HardwareError:
+                    say(f"  could not restore servo {sid} {reg} = {value}")
+        raise HardwareError(
+            f"{exc}; the servos' previous offsets and limits were put back, no file written"
+        ) from None
 
 
 # --- the check ---------------------------------------------------------------------------------

@@ -13,6 +13,7 @@ from pathlib import Path
 import pytest
 
 from hardware.emulator import EmulatedBus, ServoSpec
+from hardware.errors import HardwareError
 from hardware.joints import TICKS_PER_RAD, JointServo
 from puppet.calibrate import (
     SdkServoAccess,
@@ -150,7 +151,11 @@ def test_scripted_session_writes_the_expected_file_and_servos(tmp_path, dancer):
     ranges = {j.name: (j.min_rad - 0.1, j.max_rad + 0.1) for j in dancer.joints}
     ranges["hip_yaw_l"] = (-0.3, 0.6)  # narrower than the description's [-0.5, 0.9]
     out = tmp_path / "dancer.toml"
-    specs = [ServoSpec(j.servo_id, j.model) for j in dancer.joints]
+    # Some servos carry an old homing offset: the procedure reads through it.
+    specs = [
+        ServoSpec(j.servo_id, j.model, {"homing_offset": 1000} if j.servo_id % 3 == 0 else {})
+        for j in dancer.joints
+    ]
     with (
         EmulatedBus(specs) as bus,
         SdkServoAccess(bus.port, 1_000_000, {j.servo_id: j.model for j in dancer.joints}) as access,
@@ -270,3 +275,57 @@ def test_cli_dry_run_with_piped_answers_then_check(tmp_path, dancer):
     assert len(cut.stderr.strip().splitlines()) == 1
     assert not (tmp_path / "cut.toml").exists()
     assert math.isfinite(cal.joints[0].min_rad)
+
+
+class FailingAccess:
+    """An access whose writes to one servo register fail, to see what is left behind."""
+
+    def __init__(self, inner, fail_id, fail_register):
+        self.inner, self.fail = inner, (fail_id, fail_register)
+
+    def model_number(self, servo_id):
+        return self.inner.model_number(servo_id)
+
+    def read(self, servo_id, register):
+        return self.inner.read(servo_id, register)
+
+    def write(self, servo_id, register, value):
+        if (servo_id, register) == self.fail:
+            raise HardwareError(f"servo {servo_id}: writing {register} failed (test)")
+        self.inner.write(servo_id, register, value)
+
+
+def _eeprom(bus, description):
+    regs = ("homing_offset", "min_position_limit", "max_position_limit")
+    return {j.servo_id: [bus.read(j.servo_id, r) for r in regs] for j in description.joints}
+
+
+class GivesUp(ScriptedPerson):
+    def wait_enter(self, prompt, poll):
+        if "knee_l" in prompt:
+            raise PuppetError("calibration input ended (test)")
+        super().wait_enter(prompt, poll)
+
+
+def test_an_interrupted_or_failed_session_leaves_servos_and_file_as_they_were(tmp_path, dancer):
+    out = tmp_path / "dancer.toml"
+    out.write_text("previous")
+    zero = {j.name: 0.0 for j in dancer.joints}
+    directions = {j.name: 1 for j in dancer.joints}
+    ranges = {j.name: (j.min_rad, j.max_rad) for j in dancer.joints}
+    models = {j.servo_id: j.model for j in dancer.joints}
+    with (
+        EmulatedBus(emulator_servos()) as bus,
+        SdkServoAccess(bus.port, 1_000_000, models) as access,
+    ):
+        before = _eeprom(bus, dancer)
+        with pytest.raises(PuppetError, match="input ended"):
+            calibrate(dancer, access, GivesUp(bus, dancer, zero, ranges, directions), out)
+        assert _eeprom(bus, dancer) == before and out.read_text() == "previous"
+
+        failing = FailingAccess(access, 9, "max_position_limit")
+        person = ScriptedPerson(bus, dancer, zero, ranges, directions)
+        with pytest.raises(HardwareError, match="put back, no file written"):
+            calibrate(dancer, failing, person, out)
+        assert _eeprom(bus, dancer) == before and out.read_text() == "previous"
+        assert not list(tmp_path.glob("*.bak"))
