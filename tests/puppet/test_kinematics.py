@@ -4,18 +4,42 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
 from puppet.description import LANDMARKS
 from puppet.fk import fk
 from puppet.ik import IKMapper
 
+unit_pose = st.lists(st.floats(0.0, 1.0), min_size=16, max_size=16)
 
-@settings(max_examples=40, deadline=None)
+
+@settings(max_examples=300, deadline=None)
+@given(u=unit_pose)
+def test_fk_of_ik_reproduces_any_reachable_pose(dancer, landmarks_of, u):
+    """Any pose inside the limits whose ankle keeps the foot level: the mapper finds angles
+    whose FK puts every landmark within 1e-6 m of the pose's (and, here, the same angles)."""
+    lo, hi = dancer.min_rad, dancer.max_rad
+    pose = lo + np.asarray(u) * (hi - lo)
+    i = dancer.index
+    for s in "lr":
+        pose[i[f"ankle_{s}"]] = -(pose[i[f"hip_pitch_{s}"]] + pose[i[f"knee_{s}"]])
+    assume(np.all((pose >= lo) & (pose <= hi)))
+    poses = np.stack([dancer.rest, pose])  # the first frame is the placement's start
+    targets = landmarks_of(dancer, poses)
+    mapper = IKMapper(dancer, scale=1.0)
+    angles = mapper.map_trajectory(targets)
+    again = fk(dancer, angles)
+    for name, points in targets.items():
+        assert np.linalg.norm(again[name][1] - points[1]) < 1e-6, name
+    assert sum(mapper.clamps.values()) == 0
+    np.testing.assert_allclose(angles[1], pose, atol=1e-6)
+
+
+@settings(max_examples=20, deadline=None)
 @given(seed=st.integers(0, 2**32 - 1))
-def test_fk_of_ik_reproduces_reachable_targets(dancer, landmarks_of, level_foot_poses, seed):
-    poses = level_foot_poses(dancer, 50, seed)
+def test_fk_of_ik_over_whole_trajectories(dancer, landmarks_of, level_foot_poses, seed):
+    poses = level_foot_poses(dancer, 100, seed)
     targets = landmarks_of(dancer, poses)
     mapper = IKMapper(dancer, scale=1.0)  # the model is the puppet itself: no rescaling
     angles = mapper.map_trajectory(targets)
