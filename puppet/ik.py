@@ -40,6 +40,7 @@ from puppet.fk import fk, limb_root
 # Below this (m) the knee's offset from the hip-foot line cannot orient the leg; the
 # default forward takes over continuously.
 PLANE_TOL = 1e-7
+_TWO_PI = 2.0 * np.pi
 _sum = np.add.reduce  # the ufunc method: a few microseconds less per call than np.sum
 _EPS = 1e-12
 
@@ -108,6 +109,7 @@ class _LimbGroup:
         self.sign_k = [self.sign[:, k].copy() for k in range(self.sign.shape[1])]
         self.lo_k = [self.lo[:, k].copy() for k in range(self.lo.shape[1])]
         self.hi_k = [self.hi[:, k].copy() for k in range(self.hi.shape[1])]
+        self.unit_sign = [bool(np.all(sk == 1.0)) for sk in self.sign_k]
         self.fixed_side = same_side  # a one-sided bend range: the hand's side is moot
         # Joints solved from a direction (atan2), wrapped around the middle of their
         # unreachable arc; the bend joint comes from a distance and the ankle from a sum.
@@ -128,12 +130,14 @@ class _LimbGroup:
         afterwards by comparing ``out`` with ``raw``). Angles are first wrapped so that the
         cut of the circle lies in the middle of the unreachable arc: a target that leaves the
         range is held at the nearer limit, not thrown to the other one."""
-        a = self.sign_k[k] * internal
+        a = internal if self.unit_sign[k] else self.sign_k[k] * internal
         if k in self.wrapped:
-            a = (a - self.cut_k[k]) % (2.0 * np.pi) + self.cut_k[k]
+            cut = self.cut_k[k]
+            a = np.remainder(a - cut, _TWO_PI) + cut
         raw[..., k] = a
-        out[..., k] = _clip(a, self.lo_k[k], self.hi_k[k])
-        return out[..., k]
+        clipped = np.minimum(np.maximum(a, self.lo_k[k]), self.hi_k[k])
+        out[..., k] = clipped
+        return clipped
 
     def solve_leg(self, foot, knee, forward, has_knee):
         """Angles (F, n, 5) and clamp flags for foot/knee targets (F, n, 3) relative to the hip."""
