@@ -99,7 +99,7 @@ def links_of(trajectory: Trajectory) -> list[tuple[int, int]]:
     return sorted(set(pairs))
 
 
-def _shown(trajectory: Trajectory, limit: int = 10) -> dict[str, int]:
+def _shown(trajectory: Trajectory, limit: int = 16) -> dict[str, int]:
     """Label -> particle index for every particle that moves (landmark names where the
     particle is one), so imaginary media show up beside the feet they drive."""
     names = {p: lm for lm, p in trajectory.landmarks.items()}

@@ -24,6 +24,9 @@ SWAY_SHAPES = {0: "circle", 1: "eight", 2: "U"}
 # The stationary "cup" orbit of the 2:1 swinging spring: forward offset B = C * A^2 / L at
 # the lateral extremes (found numerically for this model; a U that keeps its shape).
 U_CUP = 1.875
+# The eight (phases a quarter apart) is not a stationary orbit of the 2:1 swinging spring:
+# its two swings trade energy over a few cycles (the eight breathes thinner and back).
+EIGHT_FORWARD = 1.0 / 3.0  # forward-back amplitude of the eight over the lateral one
 U_STIFFENING = 2.04  # relative frequency rise of that orbit per (amplitude / reach)^2
 
 
@@ -55,7 +58,7 @@ def build_sway(v: dict[str, float]) -> dict[str, Any]:
     if shape == 0:  # circle: start at the left, moving forward
         pos, vel = (0.0, amp, PELVIS_Z), (amp * w, 0.0, 0.0)
     elif shape == 1:  # eight: through the centre, forward-back at twice the lateral rate
-        b = U_CUP * amp * amp / reach
+        b = EIGHT_FORWARD * amp
         pos, vel = (0.0, 0.0, PELVIS_Z), (2.0 * w * b, amp * w, 0.0)
     else:  # U: from the left extreme, pulled back by the cup offset
         b = U_CUP * amp * amp / reach
