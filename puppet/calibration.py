@@ -226,6 +226,17 @@ def _match(
     return [by_name[n] for n in description.joint_names]
 
 
+def joint_servos(
+    path: str | Path | None = None, description: Description | str = "dancer"
+) -> list[JointServo]:
+    """The calibrated joints of a puppet, in description order, ready for
+    `hardware.driver.ServoBus` (``path`` None: the puppet's calibration file)."""
+    if not isinstance(description, Description):
+        description = load_description(description)
+    path = Path(path) if path else default_calibration_path(description)
+    return list(load_calibration(path, description).joints)
+
+
 def format_calibration(
     puppet: str, joints: Sequence[JointServo], created: str = "", note: str = ""
 ) -> str:

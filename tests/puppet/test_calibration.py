@@ -28,6 +28,7 @@ from puppet.calibration import (
     default_calibration_path,
     emulator_servos,
     format_calibration,
+    joint_servos,
     load_calibration,
     save_calibration,
 )
@@ -45,6 +46,7 @@ def test_shipped_calibration_matches_the_dancer(dancer):
         assert (j.servo_id, j.model) == (dj.servo_id, dj.model)
         assert dj.min_rad <= j.min_rad < j.max_rad <= dj.max_rad
         j.check_position_mode()
+    assert joint_servos() == list(cal.joints)
     specs = emulator_servos()
     assert [s.id for s in specs] == [j.servo_id for j in cal.joints]
     assert all(
@@ -329,3 +331,15 @@ def test_an_interrupted_or_failed_session_leaves_servos_and_file_as_they_were(tm
             calibrate(dancer, failing, person, out)
         assert _eeprom(bus, dancer) == before and out.read_text() == "previous"
         assert not list(tmp_path.glob("*.bak"))
+
+
+def test_cli_errors_are_one_line(capsys, tmp_path):
+    from puppet.cli import main
+
+    for args, message in (
+        (["calibrate", "--port", "/dev/no-such-adapter"], "/dev/no-such-adapter: no such device"),
+        (["calibrate", "--check", str(tmp_path / "none.toml")], "no such calibration file"),
+    ):
+        assert main(args) == 2
+        err = capsys.readouterr().err
+        assert message in err and len(err.strip().splitlines()) == 1, err
