@@ -114,6 +114,7 @@ def _new_counters(names: Sequence[str]) -> dict:
         "invalid_goals": dict(per_joint),
         "timeouts": 0,
         "crc_errors": 0,
+        "stale_replies": 0,  # late replies of earlier reads, recognised and skipped
         "hardware_errors": 0,
         "fast_reads": 0,
         "plain_reads": 0,
@@ -172,7 +173,8 @@ class ServoBus:
         self._last_cycle_t: float | None = None
         self._sync_param_ids = [int(i) for i in self.table.ids]
         self._index_of = {sid: i for i, sid in enumerate(self._sync_param_ids)}
-        self._groups: list[StatusGroupRead] = []
+        self._groups: list[tuple[StatusGroupRead, StatusGroupRead]] = []
+        self._flip = False
         self._plain_next = False  # after a blind fast-read failure: one plain read
 
     # ------------------------------------------------------------------ open / close
@@ -185,8 +187,13 @@ class ServoBus:
                 margin_s=self.timeout_margin_s,
             )
             ids = self._sync_param_ids
+            # each chunk in ascending and descending ID order, alternated cycle by cycle,
+            # so that a late fast reply to the previous request cannot pass for this one
             self._groups = [
-                StatusGroupRead(self.port, self.ph, PRESENT_POSITION, POSITION_LEN, chunk)
+                tuple(
+                    StatusGroupRead(self.port, self.ph, PRESENT_POSITION, POSITION_LEN, order)
+                    for order in (chunk, chunk[::-1])
+                )
                 for chunk in _chunks(ids, MAX_FAST_READ_SERVOS)
             ]
         return self
@@ -483,16 +490,18 @@ class ServoBus:
 
     def _group_read(self, fast: bool) -> ReadOutcome:
         """All servos' Present Position: one group read, or one per chunk on long chains."""
+        self._flip = not self._flip
         if len(self._groups) == 1:
-            return self._groups[0].read(fast)
+            return self._groups[0][self._flip].read(fast)
         merged = ReadOutcome(fast=fast)
-        for group in self._groups:
-            part = group.read(fast)
+        for pair in self._groups:
+            part = pair[self._flip].read(fast)
             merged.data.update(part.data)
             merged.errors.update(part.errors)
             merged.missing.extend(part.missing)
             merged.timeouts += part.timeouts
             merged.crc_errors += part.crc_errors
+            merged.stale += part.stale
             merged.tx_failed |= part.tx_failed
         return merged
 
@@ -504,6 +513,7 @@ class ServoBus:
     def _absorb(self, outcome: ReadOutcome, ticks: np.ndarray) -> None:
         self.counters["timeouts"] += outcome.timeouts
         self.counters["crc_errors"] += outcome.crc_errors
+        self.counters["stale_replies"] += outcome.stale
         self.counters["fast_reads" if outcome.fast else "plain_reads"] += 1
         for sid, data in outcome.data.items():
             i = self._id_index(sid)
@@ -647,28 +657,31 @@ class ServoBus:
         for sid, t in zip(self._sync_param_ids, ticks.tolist(), strict=True):
             param.append(sid)
             param.extend((t & 0xFFFFFFFF).to_bytes(4, "little"))
-        write_ok = True
-        step = 1 + POSITION_LEN
-        for chunk in _chunks(param, MAX_SYNC_WRITE_SERVOS * step):
-            for attempt in range(self.retries + 1):
-                result = self.ph.syncWriteTxOnly(
-                    port, GOAL_POSITION, POSITION_LEN, chunk, len(chunk)
-                )
-                if result == COMM_SUCCESS:
-                    break
-                self._reset_port()
-                if attempt < self.retries:
-                    retries += 1
-            else:
-                write_ok = False
-        if not write_ok:
-            c["write_failures"] += 1
-            failures.append(f"goal write failed: {self.ph.getTxRxResult(result)}")
-        t1 = _now()
+        coalesce = getattr(port, "coalescing", None)
+        with coalesce() if coalesce is not None else contextlib.nullcontext():
+            # the goal write goes out in one system call with the read request behind it
+            write_ok = True
+            step = 1 + POSITION_LEN
+            for chunk in _chunks(param, MAX_SYNC_WRITE_SERVOS * step):
+                for attempt in range(self.retries + 1):
+                    result = self.ph.syncWriteTxOnly(
+                        port, GOAL_POSITION, POSITION_LEN, chunk, len(chunk)
+                    )
+                    if result == COMM_SUCCESS:
+                        break
+                    self._reset_port()
+                    if attempt < self.retries:
+                        retries += 1
+                else:
+                    write_ok = False
+            if not write_ok:
+                c["write_failures"] += 1
+                failures.append(f"goal write failed: {self.ph.getTxRxResult(result)}")
+            t1 = _now()
 
-        # -- read: fast where allowed; retry only the missing, plainly, while time allows --
-        present_ticks = np.full(n, np.nan)
-        outcome = self._group_read(self.fast and not self._plain_next)
+            # -- read: fast where allowed; retry only the missing, plainly, while time allows
+            present_ticks = np.full(n, np.nan)
+            outcome = self._group_read(self.fast and not self._plain_next)
         self._plain_next = False
         self._absorb(outcome, present_ticks)
         used_fast = outcome.fast

@@ -11,8 +11,11 @@ parts that decide what was received:
 - FAST_SYNC_READ: one packet, parsed segment by segment within its real length.
 
 After `read()`, ``data`` holds the IDs that answered, ``errors`` their ERROR bytes and
-``missing`` the IDs that did not. `find_silent` pings servos one by one to name the one
-that is really gone when a read tells nothing (a corrupt fast reply).
+``missing`` the IDs that did not. Status packets that belong to an earlier transaction
+(answered after its timeout) are recognised and skipped: by ID for plain reads, and for
+fast reads by the order of the segments, which follows the request's ID order (the bus
+alternates between ascending and descending requests). `find_silent` pings servos one by
+one to name the one that is really gone when a read tells nothing (a corrupt fast reply).
 """
 
 from __future__ import annotations
@@ -38,6 +41,7 @@ class ReadOutcome:
     missing: list[int] = field(default_factory=list)
     timeouts: int = 0
     crc_errors: int = 0
+    stale: int = 0  # status packets of earlier transactions that arrived late, skipped
     tx_failed: bool = False
 
     @property
@@ -95,30 +99,47 @@ class StatusGroupRead(GroupSyncRead):
                 out.data[pid] = data
                 out.errors[pid] = packet[PKT_ERROR]
                 pending.discard(pid)
+            else:
+                out.stale += 1  # late status of an earlier transaction (or a duplicate)
         self.port.is_using = False
 
     def _rx_fast(self, out: ReadOutcome) -> None:
-        packet, result = self.ph.rxPacket(self.port, True)
-        self.port.is_using = False
-        if result != COMM_SUCCESS:
-            if result == COMM_RX_CORRUPT and self.port.packet_timeout != 0:
-                out.crc_errors += 1
-            else:
-                out.timeouts += 1
-            return
-        if packet[PKT_ID] != BROADCAST_ID:
-            out.crc_errors += 1
-            return
+        rank = {sid: k for k, sid in enumerate(self.ids)}
+        while True:
+            packet, result = self.ph.rxPacket(self.port, True)
+            self.port.is_using = False
+            if result != COMM_SUCCESS:
+                if result == COMM_RX_CORRUPT and self.port.packet_timeout != 0:
+                    out.crc_errors += 1
+                else:
+                    out.timeouts += 1
+                return
+            if packet[PKT_ID] != BROADCAST_ID:
+                out.stale += 1  # a status of an earlier transaction, answered late: skip it
+                continue
+            segments = self._segments(packet)
+            order = [rank.get(pid, -1) for _, pid, _ in segments]
+            if -1 in order or order != sorted(order):
+                # Servos answer in the order the request listed them; the bus alternates that
+                # order, so a late fast reply to the previous request shows up here: skip it.
+                out.stale += 1
+                continue
+            break
+        for err, pid, data in segments:
+            if pid not in out.data:
+                out.data[pid] = data
+                out.errors[pid] = err
+
+    def _segments(self, packet) -> list[tuple[int, int, bytes]]:
+        """(error, ID, data) per servo of a fast reply, within the packet's real length."""
         n = self.data_length
-        wanted = set(self.ids)
+        out = []
         idx = PKT_PARAMETER0
         end = len(packet) - 2  # the last segment's CRC is the packet CRC
         while idx + 2 + n <= end:
-            err, pid = packet[idx], packet[idx + 1]
-            if pid in wanted and pid not in out.data:
-                out.data[pid] = bytes(packet[idx + 2 : idx + 2 + n])
-                out.errors[pid] = err
+            out.append((packet[idx], packet[idx + 1], bytes(packet[idx + 2 : idx + 2 + n])))
             idx += n + 4
+        return out
 
 
 def find_silent(

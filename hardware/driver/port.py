@@ -78,6 +78,8 @@ class TimedPortHandler(PortHandler):
         self.expected_replies = 1  # status packets the next read waits for (group reads: n)
         self._last_tx_bytes = 0
         self._fd: int | None = None
+        self._hold = False  # see coalescing()
+        self._held = b""
         self.timeouts = 0  # packet timeouts that fired (any read)
 
     # -- clock: monotonic, in the SDK's milliseconds ----------------------------------
@@ -121,25 +123,77 @@ class TimedPortHandler(PortHandler):
             self.expected_replies = old
 
     # -- bytes -------------------------------------------------------------------------
+    @contextlib.contextmanager
+    def coalescing(self) -> Iterator[None]:
+        """Hold a reply-less packet (SYNC_WRITE) and send it with the next one in one write.
+
+        The bytes on the wire are the same, back to back; the host saves one system call
+        (tens of microseconds on a pty or a USB adapter) per cycle. Whatever is still held
+        when the block ends is sent then.
+        """
+        self._hold = True
+        try:
+            yield
+        finally:
+            self._hold = False
+            if self._held:
+                held, self._held = self._held, b""
+                self._send(held)
+
     def writePort(self, packet) -> int:
-        self._last_tx_bytes = len(packet)
-        return self.ser.write(bytes(packet))
+        data = bytes(packet)
+        if self._hold and not self._held:
+            self._held = data  # the next packet carries it
+            self._last_tx_bytes = len(data)
+            return len(data)
+        if self._held:
+            data, self._held = self._held + data, b""
+            self._hold = False
+            self._send(data)
+            self._last_tx_bytes = len(data)
+            return len(packet)
+        self._last_tx_bytes = len(data)
+        return self._send(data)
+
+    def _send(self, data: bytes) -> int:
+        try:
+            return self.ser.write(data)
+        except (serial.SerialException, OSError) as exc:
+            raise HardwareError(
+                f"serial port {self.port_name}: write failed ({exc}); is the adapter still "
+                "plugged in?"
+            ) from None
+
+    def _read_now(self, length: int) -> bytes:
+        if self._fd is None:
+            return self.ser.read(length)
+        try:
+            return os.read(self._fd, length)  # the fd is non-blocking (pyserial opens it so)
+        except BlockingIOError:
+            return b""
+        except OSError as exc:
+            raise HardwareError(
+                f"serial port {self.port_name}: read failed ({exc}); is the adapter still "
+                "plugged in?"
+            ) from None
 
     def readPort(self, length: int) -> bytes:
-        data = self.ser.read(length)
+        data = self._read_now(length)
         if data or self._fd is None or self.packet_timeout <= 0:
             return data
         remaining_ms = self.packet_timeout - (self.getCurrentTime() - self.packet_start_time)
         if remaining_ms > 0:
             # Wake on the first byte, or when the packet timeout is due: no busy spin.
             select.select([self._fd], [], [], min(remaining_ms, 50.0) / 1e3)
-            data = self.ser.read(length)
+            data = self._read_now(length)
         return data
 
     def reset(self) -> None:
         """Make the port usable after an interrupted transaction (Ctrl+C mid-packet)."""
         self.is_using = False
         self.packet_timeout = 0
+        self._hold = False
+        self._held = b""  # a held goal write is dropped, never sent late
         if self.ser is not None and self.is_open:
             with contextlib.suppress(Exception):
                 self.ser.reset_input_buffer()

@@ -160,3 +160,29 @@ def test_recover_unknown_joint_is_clear(kit):
     no_knee = pytest.raises(HardwareError, match="no joint named 'knee'")
     with emu_cm as emu, kit.servo_bus(emu.port, joints) as bus, no_knee:
         bus.recover(["knee"])
+
+
+def test_late_fast_reply_is_not_taken_for_the_next_one(kit):
+    """A reply that comes after its timeout must not pass for the next read's answer."""
+    from dynamixel_sdk import PacketHandler
+
+    from hardware.driver.groupread import StatusGroupRead
+    from hardware.driver.port import open_port
+
+    ids = [1, 2, 3, 4]
+    with kit.emulated(kit.specs_for(kit.make_joints(ids))) as emu:
+        port = open_port(emu.port, kit.BAUD_1M, margin_s=0.010)
+        try:
+            ph = PacketHandler(2.0)
+            ascending = StatusGroupRead(port, ph, 132, 4, ids)
+            descending = StatusGroupRead(port, ph, 132, 4, ids[::-1])
+            assert ascending.read(True).ok
+            emu.set_faults(latency_s=0.015)  # this reply comes after the ~10 ms timeout
+            late = ascending.read(True)
+            assert late.timeouts == 1 and not late.data
+            emu.set_faults(latency_s=0.006)  # the next reply comes after the late one
+            fresh = descending.read(True)
+            assert fresh.stale == 1  # the late ascending reply was seen and skipped
+            assert fresh.ok and set(fresh.data) == set(ids)
+        finally:
+            port.closePort()

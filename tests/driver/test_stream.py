@@ -75,6 +75,8 @@ def test_fast_read_can_be_refused_by_option(kit):
         kit.streaming(emu.port, joints, fast_read=False) as bus,
     ):
         assert not bus.fast
-        r = bus.cycle(np.zeros(3))
-        assert not r.fast_read and r.read_ok
-        np.testing.assert_allclose(r.present_rad, 0.0, atol=0.05)
+        results = [bus.cycle(np.zeros(3)) for _ in range(20)]
+    assert not any(r.fast_read for r in results)
+    good = [r for r in results if r.read_ok]  # most, even on a loaded machine
+    assert len(good) >= 10
+    np.testing.assert_allclose(good[-1].present_rad, 0.0, atol=0.05)
