@@ -13,7 +13,7 @@ import os
 import socket
 import sys
 
-from hardware.emulator.server import BusServer, install_stop_signals
+from hardware.emulator.server import BusServer, install_stop_signals, raise_priority
 from hardware.emulator.specs import FaultSpec, ServoSpec
 from hardware.errors import HardwareError
 
@@ -49,6 +49,7 @@ def main(argv: list[str] | None = None) -> int:
         sock.sendall(json.dumps({"error": str(exc)}).encode() + b"\n")
         return 2
     install_stop_signals(server)
+    raise_priority()
     sock.sendall(
         json.dumps({"ready": True, "port": server.port, "pid": os.getpid()}).encode() + b"\n"
     )

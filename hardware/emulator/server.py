@@ -630,3 +630,12 @@ def install_stop_signals(server: BusServer) -> None:
 
     signal.signal(signal.SIGINT, stop)
     signal.signal(signal.SIGTERM, stop)
+
+
+def raise_priority(increment: int = -10) -> None:
+    """Stand-in hardware answers in microseconds whatever the host does: ask the scheduler
+    to prefer this process over the SDK's busy-polling client and other load, if allowed.
+    The loop sleeps in select() and spins at most a fraction of a millisecond per reply,
+    so a higher priority cannot starve the machine."""
+    with contextlib.suppress(OSError):  # not permitted here: run at normal priority
+        os.nice(increment)

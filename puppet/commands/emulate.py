@@ -13,7 +13,7 @@ import argparse
 import sys
 
 from hardware.emulator import parse_faults, parse_servos
-from hardware.emulator.server import BusServer, install_stop_signals
+from hardware.emulator.server import BusServer, install_stop_signals, raise_priority
 from hardware.emulator.specs import ServoSpec
 
 NAME = "emulate"
@@ -87,6 +87,7 @@ def run(args: argparse.Namespace) -> int:
         link=args.link,
     )
     install_stop_signals(server)
+    raise_priority()
     print(f"port: {server.port}", flush=True)
     ids = ", ".join(f"{s.id}:{s.info.name}" for s in server.servos)
     print(
