@@ -377,6 +377,13 @@ def calibrate(
                 else ""
             )
         )
+        if cj.homing_offset:
+            say(
+                f"  note: {j.name}'s range crosses the encoder's 0/4095; the homing offset "
+                "moves it to the middle. Servos that reset their turn count at torque-on "
+                "(after a power cycle `puppet calibrate --check` would report the joint out "
+                "of range) need the horn re-seated half a turn instead, then recalibrate."
+            )
 
     say("")
     say("Step 3 of 3: writing homing offsets and servo-side position limits.")
