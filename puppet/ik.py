@@ -4,7 +4,8 @@ Two steps, both vectorised over frames (the live loop runs the same code on one 
 
 1. Placement (`Placement`): a model's coordinates are not the puppet's. Each landmark is
    taken in the model's own pelvis frame (origin: the pelvis particle, else the hips'
-   midpoint; orientation: yaw and roll of the line between the two hip particles), its
+   midpoint, else the feet's midpoint on the floor; orientation: yaw and roll of the line
+   between the two hip particles), its
    displacement from the model's first frame is scaled to the puppet (``scale``: puppet leg
    length / model leg length, or ``--scale``) and added to the puppet's rest-pose point for
    that landmark, relative to the limb's root (foot relative to hip, hand relative to
@@ -21,9 +22,10 @@ Two steps, both vectorised over frames (the live loop runs the same code on one 
      distance gives the elbow angle.
    Every clamp (a joint limit, or a target out of reach) is counted per joint.
 
-A limb whose end landmark (foot, hand) is missing stays at rest; a missing knee uses the
-default forward for the bend plane; a missing elbow leaves the whole arm at rest (its
-shoulder has nothing to follow); a missing hip or shoulder uses the model's pelvis origin.
+A leg without its foot stays at rest, and so does an arm without its elbow (its shoulder
+has nothing to follow); an arm without its hand keeps its elbow at rest; a missing knee
+uses the default forward for the bend plane; a missing hip or shoulder uses the model's
+pelvis origin. docs/puppet-format.md has the same rules with the reasons.
 """
 
 from __future__ import annotations
