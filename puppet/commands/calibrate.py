@@ -1,6 +1,7 @@
 """`puppet calibrate`: the interactive calibration, or `--check` of a file against servos.
 
-Without ``--port`` it runs against an emulated bus started for the puppet's servos: a dry
+Without ``--port`` it runs against an emulated bus started for the puppet's servos (for
+``--check``: the puppet's shipped emulated servos, as its shipped calibration left them): a dry
 run to learn the procedure (the emulated horns sit still, so answer "d" to use the
 description's limits), and what the tests drive. The dry run writes
 ``./<puppet>.dry-run.toml`` unless ``--out`` says otherwise, never the shipped calibration.
@@ -51,7 +52,8 @@ def run(args: argparse.Namespace) -> int:
             path = Path(args.check) if args.check else default_calibration_path(description)
             cal = load_calibration(path, description)
             if port is None:
-                port = _emulated(stack, None, args.baud)
+                shipped = default_calibration_path(description)
+                port = _emulated(stack, None, args.baud, shipped if shipped.exists() else path)
             access = stack.enter_context(SdkServoAccess(port, args.baud, models))
             problems = check(cal, access)
             for line in problems:
@@ -72,13 +74,15 @@ def run(args: argparse.Namespace) -> int:
     return 0
 
 
-def _emulated(stack: contextlib.ExitStack, description, baud: int) -> str:
+def _emulated(
+    stack: contextlib.ExitStack, description, baud: int, calibration: Path | None = None
+) -> str:
     """Start an emulated bus: factory-fresh servos for a calibration dry run, or the
-    shipped emulated puppet (calibration as shipped) for --check."""
+    emulated puppet as ``calibration`` left it (the shipped one) for --check."""
     from hardware.emulator import EmulatedBus, ServoSpec
 
     if description is None:
-        servos = emulator_servos()
+        servos = emulator_servos(calibration)
     else:
         servos = [ServoSpec(id=j.servo_id, model=j.model) for j in description.joints]
     bus = stack.enter_context(EmulatedBus(servos, baud=baud))
