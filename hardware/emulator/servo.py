@@ -132,8 +132,10 @@ class Servo:
         self.registered: tuple[int, bytes] | None = None
         self.idle = False
         self.put("id", servo_id)
-        for name, value in (registers or {}).items():
-            self.poke(name, int(value))
+        # EEPROM before RAM and torque last, as a person configuring a servo must do it.
+        initial = dict(registers or {})
+        for name in sorted(initial, key=lambda n: (n == "torque_enable", self.register(n).address)):
+            self.poke(name, int(initial[name]))
         self._publish()
 
     # --- register access --------------------------------------------------------------
