@@ -221,8 +221,8 @@ class EmulatedBus:
         self._call("set_faults", drop, corrupt, latency_s)
 
     def history(self, servo_id: int, register: str) -> list[tuple[float, int]]:
-        """Every value written over the wire to a register, with the emulator's
-        time.monotonic() timestamps (the same clock as the caller's on Linux)."""
+        """Every value written over the wire to a register (the last 20 000), with the
+        emulator's time.monotonic() timestamps (the same clock as the caller's on Linux)."""
         return [(float(t), int(v)) for t, v in self._call("history", servo_id, register)]  # type: ignore[union-attr]
 
     def counters(self) -> dict:

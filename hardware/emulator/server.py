@@ -69,7 +69,7 @@ from hardware.protocol import (
 
 TICK_S = 0.005
 SPIN_S = 0.0003  # busy-wait the last stretch before a timed reply (select is too coarse)
-HISTORY_MAX = 200_000
+HISTORY_MAX = 20_000  # values kept per (servo, register): minutes of a 100 Hz stream
 TCGETS2 = 0x802C542A  # Linux <asm-generic/ioctls.h>, struct termios2 is 44 bytes
 _TERMIOS2 = struct.Struct("36xII")
 
