@@ -200,6 +200,8 @@ def test_emulator_exits_when_its_parent_dies():
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
 def test_cli_prints_port_first_and_exits_zero_on_signal(sig, tmp_path, connect):
     link = tmp_path / "dxl"
+    trace = tmp_path / "trace.txt"
+    extra = ["--wire-time", "--faults", "latency=0.001", "--seed", "3", "--trace", str(trace)]
     proc = subprocess.Popen(
         [
             sys.executable,
@@ -212,6 +214,7 @@ def test_cli_prints_port_first_and_exits_zero_on_signal(sig, tmp_path, connect):
             "57600",
             "--link",
             str(link),
+            *(extra if sig == signal.SIGINT else []),
         ],
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
@@ -234,6 +237,10 @@ def test_cli_prints_port_first_and_exits_zero_on_signal(sig, tmp_path, connect):
         proc.send_signal(sig)
         assert proc.wait(timeout=10) == 0
         assert not link.exists()
+        if sig == signal.SIGINT:
+            lines = trace.read_text().splitlines()
+            assert any(" rx " in ln and "PING" in ln for ln in lines)
+            assert any(" tx " in ln and "STATUS" in ln for ln in lines)
     finally:
         if proc.poll() is None:
             proc.kill()
