@@ -18,6 +18,7 @@ at 30-60 Hz for similar chains (with USB latency and return delays they did not 
 from __future__ import annotations
 
 import argparse
+import contextlib
 import platform
 import sys
 import time
@@ -98,6 +99,41 @@ def run_case(n: int, baud: int, seconds: float, fast: bool) -> dict:
     }
 
 
+def run_sdk_case(n: int, baud: int, seconds: float) -> float:
+    """The same cycle with the bare SDK (PortHandler, GroupSyncWrite, fastSyncRead): cycles/s.
+
+    Busy-polling reads and the SDK's own timeouts; the servos configured the same way.
+    """
+    from dynamixel_sdk import GroupSyncRead, GroupSyncWrite, PacketHandler, PortHandler
+
+    specs = [ServoSpec(i, registers={"return_delay_time": 0}) for i in range(1, n + 1)]
+    with EmulatedBus(specs, baud=baud, wire_time=True) as emu:
+        port = PortHandler(emu.port)
+        port.openPort()
+        port.setBaudRate(baud)
+        ph = PacketHandler(2.0)
+        for i in range(1, n + 1):
+            ph.write1ByteTxRx(port, i, 64, 1)
+        write = GroupSyncWrite(port, ph, 116, 4)
+        read = GroupSyncRead(port, ph, 132, 4)
+        for i in range(1, n + 1):
+            read.addParam(i)
+        k = 0
+        t0 = time.perf_counter()
+        while time.perf_counter() - t0 < seconds:
+            write.clearParam()
+            goal = 2048 + int(100 * np.sin(k * 0.01))
+            for i in range(1, n + 1):
+                write.addParam(i, list(goal.to_bytes(4, "little")))
+            write.txPacket()
+            with contextlib.suppress(IndexError):
+                read.fastSyncRead()
+            k += 1
+        wall = time.perf_counter() - t0
+        port.closePort()
+    return k / wall
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--seconds", type=float, default=2.0, help="per case")
@@ -109,13 +145,16 @@ def main() -> None:
     print(f"machine: {machine()}")
     print("emulated bus with wire timing; write = SYNC_WRITE goal, read = (FAST_)SYNC_READ present")
     print(
+        "'bare SDK': the same write + fast read with dynamixel-sdk alone (busy-polling), best run"
+    )
+    print(
         f"{args.repeat} runs of {args.seconds:g} s per case; best run shown, median beside it "
         "(the machine is shared: the median shows the noise)"
     )
     header = (
         f"{'servos':>6} {'baud':>9} {'read':>5} {'cycles/s':>9} {'median':>7} {'ceiling':>8} "
         f"{'ratio':>6} {'med.':>5} {'cpu ms':>7} {'write ms':>8} {'read ms':>8} "
-        f"{'cycle ms':>8} {'failed':>6}"
+        f"{'cycle ms':>8} {'failed':>6} {'bare SDK':>8}"
     )
     print(header)
     modes = [True, False] if args.plain else [True]
@@ -125,11 +164,15 @@ def main() -> None:
                 runs = [run_case(n, baud, args.seconds, fast) for _ in range(max(1, args.repeat))]
                 runs.sort(key=lambda x: x["hz"])
                 r, med = runs[-1], runs[len(runs) // 2]
+                sdk_text = f"{'':>8}"
+                if fast:
+                    reps = range(max(1, args.repeat))
+                    sdk_text = f"{max(run_sdk_case(n, baud, args.seconds) for _ in reps):>8.0f}"
                 print(
                     f"{r['n']:>6} {r['baud']:>9} {r['read']:>5} {r['hz']:>9.0f} "
                     f"{med['hz']:>7.0f} {r['ceiling_hz']:>8.0f} {r['ratio']:>6.0%} "
                     f"{med['ratio']:>5.0%} {r['cpu_ms']:>7.3f} {r['write_ms']:>8.3f} "
-                    f"{r['read_ms']:>8.3f} {r['total_ms']:>8.3f} {r['fails']:>6}",
+                    f"{r['read_ms']:>8.3f} {r['total_ms']:>8.3f} {r['fails']:>6} {sdk_text}",
                     flush=True,
                 )
 
