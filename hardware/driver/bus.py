@@ -380,6 +380,12 @@ class ServoBus:
         problems = []
         for i in idx:
             problem = self._write(i, "torque_enable", int(bool(enabled)), tries=3)
+            if problem and enabled and "result fail" in problem:
+                # a latched shutdown refuses torque: say which error, and what to do
+                status = self._read(i, "hardware_error_status")
+                if status:
+                    self._hw_errors[i] = faults.decode_hardware_error(status)
+                    problem = faults.describe(self.table.label(i), self._hw_errors[i])
             if problem:
                 problems.append(problem)
             else:

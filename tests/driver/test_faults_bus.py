@@ -186,3 +186,17 @@ def test_late_fast_reply_is_not_taken_for_the_next_one(kit):
             assert fresh.ok and set(fresh.data) == set(ids)
         finally:
             port.closePort()
+
+
+def test_torque_on_refused_by_latched_error_names_it(kit):
+    joints = kit.make_joints([1, 2])
+    emu_cm = kit.emulated(kit.specs_for(joints))
+    with emu_cm as emu, kit.servo_bus(emu.port, joints) as bus:
+        bus.verify()
+        bus.configure()
+        emu.inject(2, "overheating")
+        with pytest.raises(HardwareError) as err, bus.torque():
+            pass
+        assert str(err.value).startswith("servo 2 (j2): overheating")
+        assert "recover()" in str(err.value)
+        assert [emu.read(i, "torque_enable") for i in (1, 2)] == [0, 0]
