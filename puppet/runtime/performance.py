@@ -237,6 +237,7 @@ class Performance:
         cfg = self.config
         limit = round(cfg.duration_s * cfg.rate_hz) if cfg.duration_s else None
         start_index: int | None = None
+        last_k = -1
         skip = 0
         while not (self.stop.requested or self._fault_stop):
             tick = schedule.wait()
@@ -247,11 +248,15 @@ class Performance:
                 skip = tick.skipped
             k = tick.index - start_index
             if limit is not None and k >= limit:
-                self.stats.overruns += tick.skipped
+                # Only deadlines inside the dance count as lost frames.
+                self.stats.overruns += max(0, limit - last_k - 1)
                 break
+            remaining = self.source.remaining
             goal = self.source.next(skip)
             if goal is None:
+                self.stats.overruns += min(skip, remaining) if remaining is not None else 0
                 break
+            last_k = k
             result = self._cycle(goal, tick)
             present = np.asarray(result.present_rad, dtype=float)
             t = k / cfg.rate_hz
@@ -268,6 +273,7 @@ class Performance:
                 read_failures=int(not getattr(result, "read_ok", True)),
                 unread=~np.isfinite(present),
                 woke_s=tick.woke_s,
+                step_limited=getattr(result, "step_limited", None),
                 tracking_error_rad=float(err.max()) if err.size else 0.0,
             )
             self.stats.retries += int(getattr(result, "retries", 0) or 0)

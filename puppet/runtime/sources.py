@@ -60,6 +60,11 @@ class ReferenceSource(ABC):
         """Clamps counted by the IK mapper per bus joint, when the source maps landmarks."""
         return None
 
+    @property
+    def remaining(self) -> int | None:
+        """Frames left (None: endless)."""
+        return None
+
 
 def simulation_rate(dt_s: float, rate_hz: float) -> float:
     """The frame rate to step the simulation at for a loop at ``rate_hz``.
@@ -204,6 +209,10 @@ class ArraySource(ReferenceSource):
 
     def __len__(self) -> int:
         return int(self.goals.shape[0])
+
+    @property
+    def remaining(self) -> int | None:
+        return max(0, len(self) - self._i)
 
     def first(self) -> np.ndarray:
         return self.goals[0].copy()

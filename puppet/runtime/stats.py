@@ -47,6 +47,7 @@ class RunStats:
     _clamps: np.ndarray | None = None
     _ik_clamps: np.ndarray | None = None
     _missed: np.ndarray | None = None
+    _step_limits: np.ndarray | None = None
     wall_ns: dict[str, int] = field(default_factory=dict)
     cpu_ns: dict[str, int] = field(default_factory=dict)
     telemetry: dict[str, Any] = field(default_factory=dict)
@@ -56,6 +57,7 @@ class RunStats:
         self._clamps = np.zeros(n, dtype=np.int64)
         self._ik_clamps = np.zeros(n, dtype=np.int64)
         self._missed = np.zeros(n, dtype=np.int64)
+        self._step_limits = np.zeros(n, dtype=np.int64)
 
     # --- per cycle ---------------------------------------------------------------------
     def cycle(
@@ -68,6 +70,7 @@ class RunStats:
         tracking_error_rad: float = 0.0,
         unread: np.ndarray | None = None,
         woke_s: float | None = None,
+        step_limited: np.ndarray | None = None,
     ) -> None:
         """Count one streamed frame (``read_failures``: cycles with a servo left unread)."""
         self.frames += 1
@@ -85,6 +88,8 @@ class RunStats:
             self._clamps += np.asarray(clamped, dtype=bool)
         if unread is not None:
             self._missed += np.asarray(unread, dtype=bool)
+        if step_limited is not None:
+            self._step_limits += np.asarray(step_limited, dtype=bool)
         if tracking_error_rad > self.tracking_error_rad_max:
             self.tracking_error_rad_max = float(tracking_error_rad)
 
@@ -135,6 +140,12 @@ class RunStats:
         return {j: int(c) for j, c in zip(self.joints, self._missed, strict=True)}
 
     @property
+    def step_limits(self) -> dict[str, int]:
+        """Cycles where the driver's step limit (max joint speed) cut a goal, per joint."""
+        assert self._step_limits is not None
+        return {j: int(c) for j, c in zip(self.joints, self._step_limits, strict=True)}
+
+    @property
     def ik_clamps(self) -> dict[str, int]:
         assert self._ik_clamps is not None
         return {j: int(c) for j, c in zip(self.joints, self._ik_clamps, strict=True)}
@@ -162,6 +173,7 @@ class RunStats:
             "retries": self.retries,
             "clamps": self.clamps,
             "clamps_total": int(sum(self.clamps.values())),
+            "step_limits": self.step_limits,
             "ik_clamps": self.ik_clamps,
             "tracking_error_rad_max": round(self.tracking_error_rad_max, 6),
             "hardware_errors": list(self.hardware_errors),

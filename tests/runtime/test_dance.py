@@ -64,7 +64,7 @@ def test_start_ramp_respects_the_speed_cap_and_hold_keeps_torque(rt, emulator, t
         emulator.move_by_hand(int(sid), int(ticks), present=True)
     cap = 0.8
     code, _, stats_path = _dance(
-        rt, emulator, tmp_path, "--ramp-speed", str(cap), "--hold", duration="1"
+        rt, emulator, tmp_path, "--ramp-speed", str(cap), "--hold", duration="0.3"
     )
     assert code == 0
     stats = json.loads(stats_path.read_text())
@@ -87,7 +87,7 @@ def test_dry_run_without_port_and_animation(rt, tmp_path: Path, capsys) -> None:
             "dance",
             rt.DANCE,
             "--duration",
-            "1",
+            "0.6",
             "--stats",
             str(stats),
             "--animate",
@@ -97,9 +97,9 @@ def test_dry_run_without_port_and_animation(rt, tmp_path: Path, capsys) -> None:
     )
     assert code == 0
     d = json.loads(stats.read_text())
-    assert d["frames"] == 100 - d["overruns"] and d["exit_reason"] == "completed"
+    assert d["frames"] == 60 - d["overruns"] and d["exit_reason"] == "completed"
     from PIL import Image
 
     with Image.open(gif) as im:
-        assert im.n_frames >= 15
+        assert im.n_frames >= 10
     assert "completed" in capsys.readouterr().out

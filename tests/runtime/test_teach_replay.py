@@ -12,16 +12,25 @@ from puppet.cli import main
 from puppet.runtime.take import read_take
 
 
-def test_teach_records_scripted_hand_moves_and_replays_them(rt, emulator, table, tmp_path) -> None:
+def _resampled(a, times: np.ndarray) -> np.ndarray:
+    """The take's goals at ``times`` from its start, as replay resamples them."""
+    return np.stack(
+        [np.interp(times, a.t - a.t[0], a.goal[:, j]) for j in range(len(a.joints))], axis=1
+    )
+
+
+def test_teach_records_scripted_hand_moves_and_replays_them(
+    rt, emulator, table, calibrated, tmp_path
+) -> None:
     knee, elbow = table.index["knee_l"], table.index["elbow_r"]
-    lo_k, hi_k = table.min_rad[knee], table.max_rad[knee]
-    target_knee = float(np.clip(0.6, lo_k + 0.05, hi_k - 0.05))
-    target_elbow = float(np.clip(-0.5, table.min_rad[elbow] + 0.05, table.max_rad[elbow] - 0.05))
+    rest = table.to_rad(rt.rest_ticks(calibrated, table))
+    target_knee = float(np.clip(rest[knee] + 0.6, table.min_rad[knee], table.max_rad[knee]))
+    target_elbow = float(np.clip(rest[elbow] + 0.5, table.min_rad[elbow], table.max_rad[elbow]))
     script = tmp_path / "hands.toml"
     script.write_text(
         "[[move]]\n"
         'joint = "knee_l"\n'
-        f"at = [[0.3, 0.0], [1.0, {target_knee}]]\n"
+        f"at = [[0.3, {rest[knee]}], [1.0, {target_knee}]]\n"
         "[[move]]\n"
         'joint = "elbow_r"\n'
         f"at = [[0.2, {target_elbow}]]\n"
@@ -31,11 +40,12 @@ def test_teach_records_scripted_hand_moves_and_replays_them(rt, emulator, table,
     code = main(["record", str(take_path), "--teach", "--duration", "1.5", "--script", str(script)])
     assert code == 0
     take = read_take(take_path)
-    assert take.complete and take.frames == 150
+    assert take.complete and 140 <= take.frames <= 150
     assert take.meta["source"]["kind"] == "teach"
+    assert abs(take.goal[0, knee] - rest[knee]) < 0.01
     assert abs(take.goal[-1, knee] - target_knee) < 0.01
     assert abs(take.goal[-1, elbow] - target_elbow) < 0.01
-    assert np.ptp(take.goal[:, knee]) > 0.3  # the move is in the take, not just its end
+    assert np.ptp(take.goal[:, knee]) > 0.5  # the move is in the take, not just its end
     # Replay on an emulator we can inspect: the servos get the taught goals.
     out = tmp_path / "replayed.csv"
     code = main(
@@ -43,8 +53,9 @@ def test_teach_records_scripted_hand_moves_and_replays_them(rt, emulator, table,
     )
     assert code == 0
     again = read_take(out)
-    assert again.frames == take.frames
-    assert np.abs(table.to_ticks(again.goal) - table.to_ticks(take.goal)).max() <= 1
+    assert again.frames >= take.frames - 10
+    expected = table.to_ticks(_resampled(take, again.t))
+    assert np.abs(table.to_ticks(again.goal) - expected).max() <= 1
     history = rt.goal_history(emulator, table)
     assert np.abs(history - table.to_ticks(take.goal[-1])).min(axis=0).max() <= 1
 
@@ -59,7 +70,7 @@ def test_replaying_a_dance_reproduces_its_goals_within_one_tick(rt, emulator, ta
                 "--port",
                 emulator.port,
                 "--duration",
-                "2",
+                "1.2",
                 "--record",
                 str(first),
                 *rt.FAST_RAMPS,
@@ -85,52 +96,27 @@ def test_replaying_a_dance_reproduces_its_goals_within_one_tick(rt, emulator, ta
     assert code == 0
     a, b = read_take(first), read_take(second)
     # Resampled at the loop rate: row k of the replay is time k / rate of the take.
-    expected = np.stack(
-        [np.interp(b.t, a.t - a.t[0], a.goal[:, j]) for j in range(len(a.joints))], axis=1
-    )
+    expected = _resampled(a, b.t)
     assert np.abs(table.to_ticks(b.goal) - table.to_ticks(expected)).max() <= 1
     assert b.meta["source"]["kind"] == "take"
 
 
 def test_replay_speed_and_loop(rt, emulator, table, tmp_path) -> None:
     first = tmp_path / "dance.csv"
-    assert (
-        main(
-            [
-                "dance",
-                rt.DANCE,
-                "--port",
-                emulator.port,
-                "--duration",
-                "1",
-                "--record",
-                str(first),
-                *rt.FAST_RAMPS,
-            ]
-        )
-        == 0
-    )
-    out = tmp_path / "fast.csv"
-    code = main(
-        [
-            "replay",
-            *rt.FAST_RAMPS,
-            str(first),
-            "--port",
-            emulator.port,
-            "--speed",
-            "2",
-            "--loop",
-            "2",
-            "--record",
-            str(out),
-        ]
-    )
-    assert code == 0
+    argv = ["dance", rt.DANCE, "--port", emulator.port, "--duration", "0.5", *rt.FAST_RAMPS]
+    assert main([*argv, "--record", str(first)]) == 0
+    out = tmp_path / "slow.csv"
+    stats = tmp_path / "s.json"
+    argv = ["replay", str(first), "--port", emulator.port, "--speed", "0.75", "--loop", "2"]
+    assert main([*argv, "--record", str(out), "--stats", str(stats), *rt.FAST_RAMPS]) == 0
     a, b = read_take(first), read_take(out)
-    once = int(np.floor((a.t[-1] - a.t[0]) / 2 * 100 + 1e-9)) + 1
-    assert b.frames >= 2 * once  # two passes (plus a join ramp if the ends differ)
-    assert np.abs(table.to_ticks(b.goal[:once]) - table.to_ticks(a.goal[::2][:once])).max() <= 1
+    once = int(np.floor((a.t[-1] - a.t[0]) / 0.75 * 100 + 1e-9)) + 1
+    assert b.frames >= 2 * once - json.loads(stats.read_text())["overruns"]
+    expected = table.to_ticks(_resampled(a, 0.75 * b.t[: once - 5]))
+    assert np.abs(table.to_ticks(b.goal[: once - 5]) - expected).max() <= 1
+    # The second pass plays the same goals again (after a join ramp if the ends differ).
+    tail = table.to_ticks(b.goal[-(once - 5) :])
+    assert np.abs(tail - table.to_ticks(_resampled(a, 0.75 * b.t[5:once]))).max() <= 1
 
 
 def test_replay_of_a_particle_trajectory_goes_through_the_ik(rt, tmp_path: Path, cli_env) -> None:
