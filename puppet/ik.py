@@ -389,7 +389,11 @@ class IKMapper:
         return self._solve(placement, stacked)[0]
 
     def map_trajectory(self, landmarks: Mapping[str, np.ndarray]) -> np.ndarray:
-        """(F, 3) per landmark -> (F, J) angles; the first frame is the placement start."""
+        """(F, 3) per landmark -> (F, J) angles; the first frame is the placement start.
+
+        A `sim.trajectory.Trajectory` works too (its ``landmark_positions()`` are used)."""
+        if hasattr(landmarks, "landmark_positions"):
+            landmarks = landmarks.landmark_positions()
         marks = {k: np.asarray(v, dtype=np.float64) for k, v in known_landmarks(landmarks).items()}
         if not marks:
             return np.broadcast_to(self.rest, (_frames(landmarks), len(self.rest))).copy()

@@ -29,16 +29,15 @@ _CACHE: dict[str, tuple[dict[str, np.ndarray], np.ndarray, IKMapper]] = {}
 def mapped(name: str):
     if name not in _CACHE:
         trajectory = Simulation(load_model(name)).run(DURATION_S, RATE_HZ)
-        marks = trajectory.landmark_positions()
         mapper = IKMapper("dancer")
-        _CACHE[name] = (marks, mapper.map_trajectory(marks), mapper)
+        _CACHE[name] = (trajectory.landmark_positions(), mapper.map_trajectory(trajectory), mapper)
     return _CACHE[name]
 
 
 @pytest.mark.parametrize("name", sorted(REGISTRY))
 def test_verb_angles_within_limits_and_followable(name, dancer):
     _, angles, _ = mapped(name)
-    assert angles.shape == (int(DURATION_S * RATE_HZ) + 1, 16) or angles.shape[1] == 16
+    assert angles.shape[1] == 16 and angles.shape[0] >= DURATION_S * RATE_HZ
     assert np.all(np.isfinite(angles))
     assert np.all(angles >= dancer.min_rad - 1e-12) and np.all(angles <= dancer.max_rad + 1e-12)
     step = np.abs(np.diff(angles, axis=0)).max(axis=0)
