@@ -1,6 +1,20 @@
 """The Dynamixel driver layer on dynamixel-sdk: port, wire math, bus policy, scan.
 
-from hardware.driver import ServoBus, CycleResult, scan
+    from hardware.driver import ServoBus, CycleResult, scan
+
+One job per module:
+
+- `port`: opening the serial port with actionable errors (no such device, permission
+  denied, busy, unsupported baud), the Linux USB latency-timer check, and
+  `TimedPortHandler` (wire-math packet timeouts on a monotonic clock, reads that sleep in
+  select() instead of spinning);
+- `wire`: bytes and seconds per packet, the cycle ceiling;
+- `groupread`: group reads that keep each servo's ERROR byte, survive missing servos and
+  late replies, and `find_silent`;
+- `faults`: status error numbers and Hardware Error Status in words;
+- `telemetry`: the slow status block and its scheduling;
+- `bus`: `ServoBus`, the policy (verify, configure, torque, cycle, errors, recovery);
+- `scan`: broadcast-ping discovery at one or more bauds.
 """
 
 from hardware.driver.bus import CycleResult, ServoBus

@@ -75,7 +75,12 @@ def _now() -> float:
 class CycleResult:
     """What one cycle wrote, read, and what failed (NaN present where a servo was not read).
 
-    ``present_ticks`` is float so that unread servos can be NaN like ``present_rad``.
+    ``goal_ticks``: what was sent, after clamping and the step limit. ``present_ticks`` is
+    float so that unread servos can be NaN like ``present_rad``. ``failures``: one line per
+    problem, naming the servo and joint. ``hardware_errors``: latched errors by joint.
+    Times: ``t_write_s`` from the call to the goal write handed to the OS (it leaves in the
+    same system call as the read request), ``t_read_s`` the read with its retries,
+    ``t_total_s`` everything including telemetry; ``overrun`` when over 1/rate_hz.
     """
 
     goal_ticks: np.ndarray
@@ -126,7 +131,20 @@ def _new_counters(names: Sequence[str]) -> dict:
 
 
 class ServoBus:
-    """A chain of calibrated servos on one serial port (see module docstring)."""
+    """A chain of calibrated servos on one serial port (see module docstring).
+
+    ``port``/``baud``: the serial device and the servos' line speed. ``joints``: the
+    calibration; only these IDs are ever written to. ``rate_hz``: the loop rate the caller
+    runs `cycle` at; it sets the per-cycle budget (retries, pings and telemetry only run
+    if they fit in 1/rate_hz) and the step limit (max speed x period). ``retries``: re-reads
+    of the servos that did not answer, inside the budget. ``port_factory``: builds the
+    `PortHandler` from the device name (default `TimedPortHandler`). ``timeout_margin_s``:
+    added to the wire time of every packet timeout (host scheduling, servo processing).
+    ``telemetry_hz``: slow telemetry slots per second (0: none). ``fast_read``: None picks
+    FAST_SYNC_READ when every servo's firmware has it, False forces SYNC_READ, True
+    requires it. ``check_unexpected``: `verify` also reports servos the calibration does
+    not name (a broadcast PING: about 0.8 s at 1 Mbps).
+    """
 
     def __init__(
         self,
