@@ -162,7 +162,17 @@ def plot(trajectory: Trajectory, path: str | Path, view: str | None = None) -> P
     fig.tight_layout()
     fig.savefig(path)
     plt.close(fig)
+    _palette(path)
     return path
+
+
+def _palette(path: Path) -> None:
+    """Re-save a line plot as a 256-colour PNG: a third of the size, the same picture."""
+    from PIL import Image
+
+    with Image.open(path) as image:
+        small = image.convert("RGB").quantize(colors=256, method=Image.Quantize.MEDIANCUT)
+    small.save(path, optimize=True)
 
 
 # ----------------------------------------------------------------------------- animate

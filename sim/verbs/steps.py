@@ -38,19 +38,20 @@ def build_foot_step(v: dict[str, float]) -> dict[str, Any]:
     length Da - Dr, then a rest of the same duration: two beats.
     """
     m = v["mass"] * q.mass_factor(v)
-    f = q.impulse_factor(v)
-    step = v["step"] * f
+    step = v["step"] * q.impulse_factor(v)
     dr = v["repulsive"]
-    beat = 60.0 / v["bpm"]
-    speed = step / beat
-    gap = dr + step * (1.0 - 1e-3)  # start just inside Da (the paper: "less than Da")
+    n = tempo.whole_steps(60.0 / v["bpm"], DT)  # a step, then a rest, one beat each
+    speed = step / (n * DT)
+    half = 0.5 * speed * DT  # thresholds half a step early: exchanges fire on the step
     return {
         "model": model_table("foot-step", "one foot locomotion (paper 5.1)"),
         "mass": [
             mass("foot", m, (0.0, 0.0, 0.0), (speed, 0.0, 0.0)),
-            mass("medium", m, (gap, 0.0, 0.0)),
+            mass("medium", m, (dr + step, 0.0, 0.0)),
         ],
-        "link": [exchange("foot", "medium", dr, dr + step, axes="x", name="virtual medium")],
+        "link": [
+            exchange("foot", "medium", dr + half, dr + step - half, axes="x", name="virtual medium")
+        ],
         "landmarks": {"foot_r": "foot"},
     }
 
@@ -80,31 +81,31 @@ def walk_layout(v: dict[str, float], gait: int) -> dict[str, float]:
 
     With both feet's Da - Dr = L, each foot steps L and the medium moves, between steps,
     Da - d_l and d_l - Dr (d_l: the left foot's starting gap): with d_l = Dr + L/2 both
-    pauses are L/2 and one foot's step plus its pause is one beat at speed 1.5 L per beat.
+    pauses are L/2, so a foot's step (2/3 beat) plus the pause after it (1/3) is one beat.
+    The asymmetric gait moves d_l off the middle: the two pauses differ (a limp). Every
+    phase is a whole number of steps (see `tempo.whole_steps`).
     """
-    f = q.impulse_factor(v)
-    step = v["step"] * f
+    step = v["step"] * q.impulse_factor(v)
     dr = v["repulsive"]
     beat = 60.0 / v["bpm"]
-    asym = v["asymmetry"] if gait == 1 else 0.0
     if gait == 3:  # running: longer, faster strides on the same beat, a closer contact
         step *= 1.6
         dr *= 0.5
-    da = dr + step
-    # asymmetric: the right foot starts, and the left foot's gap is off the midpoint, so
-    # the two double-support pauses differ (a limp): Da - d_l versus d_l - Dr
-    d_left = dr + step * (0.5 + 0.5 * asym)
-    speed = 1.5 * step / beat
+    third = tempo.whole_steps(beat / 3.0, DT)
     if gait == 2:
         # two motion quantities (1 and `second_speed`) circulate: at the same speed the
         # cycle lasts 4/3 longer (measured: 8/3 beats), so the speed makes up for it
-        speed *= 4.0 / 3.0
+        third = beat / 4.0 / DT
+    speed = step / (2 * third * DT)
+    asym = v["asymmetry"] if gait == 1 else 0.0
+    second_pause = round(third * (1.0 - asym)) if gait != 2 else third  # steps
+    half = 0.5 * speed * DT
     return {
         "step": step,
-        "dr": dr,
-        "da": da,
-        "d_right": da * (1.0 - 1e-3) + dr * 1e-3,
-        "d_left": d_left,
+        "dr": dr + half,
+        "da": dr + step - half,
+        "d_right": dr + step,
+        "d_left": dr + speed * DT * second_pause,
         "speed": speed,
     }
 
@@ -177,30 +178,29 @@ def build_half_turns(v: dict[str, float]) -> dict[str, Any]:
     dx = v["step"] * q.impulse_factor(v)
     dr = v["repulsive"]
     beat = 60.0 / v["bpm"]
-    # one beat per foot = its half Y period (step) + a quarter period (double support)
-    period = beat / 0.75
-    w = 2.0 * math.pi / period
+    # one beat per foot = its half Y period (step) + a quarter period (double support),
+    # both whole numbers of steps so that every exchange fires exactly on time
+    quarter = tempo.whole_steps(beat / 3.0, DT)
+    w = math.pi / (2 * quarter * DT)  # the feet's Y oscillation: half a period a step
     k = tempo.stiffness(m, w, DT)
     k_medium = tempo.stiffness(m, 2.0 * w, DT)
-    w_discrete = tempo.discrete_frequency(k, m, DT)
-    vx = dx / math.pi * w_discrete  # the paper's Vx = (Dx / pi) sqrt(k / m), discrete-exact
-    vy = math.pi / 2.0 * vx
+    vx = dx / (2 * quarter * DT)  # = (Dx / pi) sqrt(k / m), the paper's, discrete-exact
+    vy = tempo.swing_start_speed(math.pi / 2.0 * vx / w, w, DT)  # Vy = (pi / 2) Vx
     half = v["stance"] / 2.0
-    d_right = dr + dx
-    d_left = dr + dx / 2.0
+    early = 0.5 * vx * DT
     return {
         "model": model_table("half-turns", "half turns step over step (paper 5.3)"),
         "mass": [
-            mass("foot_r", m, (-d_right, -half, 0.0), (vx, vy, 0.0)),
-            mass("foot_l", m, (-d_left, half, 0.0)),
+            mass("foot_r", m, (-(dr + dx), -half, 0.0), (vx, vy, 0.0)),
+            mass("foot_l", m, (-(dr + dx / 2.0), half, 0.0)),
             mass("medium", m, (0.0, 0.0, 0.0)),
             fixed("line_r", (0.0, -half, 0.0)),
             fixed("line_l", (0.0, half, 0.0)),
             fixed("line_m", (0.0, 0.0, 0.0)),
         ],
         "link": [
-            exchange("foot_r", "medium", dr, dr + dx, axes="x", name="right step"),
-            exchange("foot_l", "medium", dr, dr + dx, axes="x", name="left step"),
+            exchange("foot_r", "medium", dr + early, dr + dx - early, axes="x", name="right step"),
+            exchange("foot_l", "medium", dr + early, dr + dx - early, axes="x", name="left step"),
             spring("foot_r", "line_r", k, rest_length=0.0, axes="y", name="right SDy"),
             spring("foot_l", "line_l", k, rest_length=0.0, axes="y", name="left SDy"),
             spring("medium", "line_m", k_medium, rest_length=0.0, axes="y", name="medium SDy"),
@@ -228,14 +228,17 @@ HALF_TURNS = Verb(
 # ----------------------------------------------------------------------------- swinging
 
 
-def swing_axis(v: dict[str, float], half_swing_beats: float, amplitude: float):
-    """(stiffness N/m, starting speed m/s) of a foot swinging a half period per
-    `half_swing_beats` beats with the given amplitude (discrete-exact)."""
+def swing_axis(
+    v: dict[str, float], half_swing_steps: int, amplitude: float
+) -> tuple[float, float, float]:
+    """(stiffness N/m, starting speed m/s, half-step threshold margin m) of a foot that
+    swings out and back in exactly `half_swing_steps` steps with the given amplitude."""
     m = v["mass"] * q.mass_factor(v)
-    beat = 60.0 / v["bpm"]
-    w = math.pi / (half_swing_beats * beat)
+    w = math.pi / (half_swing_steps * DT)
     k = tempo.stiffness(m, w, DT)
-    return k, amplitude * q.impulse_factor(v) * tempo.discrete_frequency(k, m, DT)
+    amp = amplitude * q.impulse_factor(v)
+    speed = tempo.swing_start_speed(amp, w, DT)
+    return k, speed, 0.5 * speed * DT
 
 
 def build_swinging_steps(v: dict[str, float]) -> dict[str, Any]:
@@ -253,17 +256,28 @@ def build_swinging_steps(v: dict[str, float]) -> dict[str, Any]:
     m = v["mass"] * q.mass_factor(v)
     da = v["attractive"]
     half = v["stance"] / 2.0
-    k, speed = swing_axis(v, 1.0, v["amplitude"])
     with_y = v["y_half_beats"] > 0
+    beat = 60.0 / v["bpm"]
+    # half swings of whole steps (an even number, so that 1.5 beats on Y is whole too)
+    n_x = tempo.whole_steps(beat, DT, multiple=2)
+    k, speed, early = swing_axis(v, n_x, v["amplitude"])
     vel_r = [speed, 0.0, 0.0]
     transfer = "normal" if with_y else "full"
     links = [
         spring("foot_r", "anchor_r", k, rest_length=0.0, axes="x", name="right SDx"),
         spring("foot_l", "anchor_l", k, rest_length=0.0, axes="x", name="left SDx"),
-        exchange("foot_r", "foot_l", attractive=da, axes="x", transfer=transfer, name="X transfer"),
+        exchange(
+            "foot_r",
+            "foot_l",
+            attractive=da - early,
+            axes="x",
+            transfer=transfer,
+            name="X transfer",
+        ),
     ]
     if with_y:
-        ky, speed_y = swing_axis(v, v["y_half_beats"], v["y_amplitude"])
+        n_y = round(n_x * v["y_half_beats"])
+        ky, speed_y, early_y = swing_axis(v, n_y, v["y_amplitude"])
         vel_r[1] = speed_y
         links += [
             spring("foot_r", "anchor_r", ky, rest_length=0.0, axes="y", name="right SDy"),
@@ -271,7 +285,7 @@ def build_swinging_steps(v: dict[str, float]) -> dict[str, Any]:
             exchange(
                 "foot_r",
                 "foot_l",
-                attractive=2.0 * half,
+                attractive=2.0 * half - early_y,
                 axes="y",
                 transfer="normal",
                 name="Y transfer",

@@ -92,3 +92,26 @@ def dominant_mode(
     energy = values * q * q
     energy[values < 1e-9 * max(values.max(), 1.0)] = 0.0
     return float(values[int(np.argmax(energy))])
+
+
+# ----------------------------------------------------------------------------- step grids
+
+
+def whole_steps(duration_s: float, dt: float, multiple: int = 1) -> int:
+    """`duration_s` rounded to a whole number of steps (a multiple of `multiple`, >= 1).
+
+    Exchanges fire on the step a threshold is crossed. When every phase of a verb lasts a
+    whole number of steps and each threshold sits half a step before the position the
+    motion reaches on that step, every exchange fires exactly on time: no lag accumulates,
+    and a pattern stays the same after hours. Rounding costs at most half a step a phase.
+    """
+    return max(multiple, multiple * round(duration_s / (dt * multiple)))
+
+
+def swing_start_speed(amplitude: float, omega_rad_s: float, dt: float) -> float:
+    """Initial speed for the discrete oscillator to be exactly `amplitude sin(n omega dt)`.
+
+    The scheme starts from X[-1] = X[0] - v0 dt, so v0 = amplitude sin(omega dt) / dt
+    (the continuous amplitude * omega, less 1 part in 6 / (omega dt)^2).
+    """
+    return amplitude * math.sin(omega_rad_s * dt) / dt

@@ -154,7 +154,8 @@ def test_half_turns_collision_comes_after_half_a_period(run):
     vx, vy, _ = model.v0[model.index["foot_r"]]
     dx = 0.3
     assert vx == pytest.approx(dx / math.pi * math.sqrt(k / m), rel=1e-4)
-    assert vy == pytest.approx(math.pi / 2 * vx, rel=1e-10)
+    # (within the discrete scheme's start correction sin(w dt) / (w dt), 2e-5 here)
+    assert vy == pytest.approx(math.pi / 2 * vx, rel=1e-4)
     sim = Simulation(model)
     sim.run(1.0)
     first = sim.exchanges_fired[0]
@@ -223,3 +224,29 @@ def test_swinging_steps_period_follows_the_tempo(run, measure):
     traj = run("swinging-steps", 6.0, tempo=100.0)
     x = traj.position("foot_r")[:, 0]
     assert measure.period(traj.t, x, 0.05) == pytest.approx(1.2, rel=0.01)
+
+
+# ----------------------------------------------------------------------------- long runs
+
+
+@pytest.mark.parametrize(
+    ("name", "cycle_steps", "feet"),
+    [
+        ("swinging-steps", 1000, ("foot_r", "foot_l")),
+        ("waltz", 3000, ("steps.foot_r", "steps.foot_l")),
+        ("half-turns", 1002, ("foot_r", "foot_l")),
+        ("walk", 1002, ("foot_r", "foot_l")),
+    ],
+)
+def test_step_patterns_do_not_drift(name, cycle_steps, feet):
+    """Every phase is a whole number of steps and every exchange fires on its step, so the
+    pattern after half a minute is the pattern of the first cycle (a show can run for
+    hours without the steps wandering)."""
+    late = (30_000 // cycle_steps - 1) * cycle_steps
+    traj = Simulation(load_model(name)).run((late + cycle_steps) / 1000.0, 500.0)
+    n, start = cycle_steps // 2, late // 2  # frames every 2 steps
+    for foot in feet:
+        p = traj.position(foot)
+        first, again = p[:n], p[start : start + n]
+        advance = again[0] - first[0]  # walking feet move on; the pattern must not change
+        assert np.abs(again - first - advance).max() < 1e-6, foot
