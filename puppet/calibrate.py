@@ -377,6 +377,12 @@ def calibrate(
                 else ""
             )
         )
+        if not cj.min_rad <= j.rest <= cj.max_rad:
+            say(
+                f"  warning: {j.name}'s rest angle {j.rest:+.3f} rad is outside the measured "
+                "range: the rest pose will be held at the nearest limit; check the zero pose "
+                "or the description's rest"
+            )
         if cj.homing_offset:
             say(
                 f"  note: {j.name}'s range crosses the encoder's 0/4095; the homing offset "
