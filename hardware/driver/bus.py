@@ -35,11 +35,12 @@ from collections.abc import Iterator, Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
-from dynamixel_sdk import COMM_SUCCESS, PacketHandler
+from dynamixel_sdk import COMM_SUCCESS
 
 from hardware.control_table import ControlTable, load_table, model_numbers
 from hardware.driver import faults, telemetry, wire
 from hardware.driver.groupread import ReadOutcome, StatusGroupRead, find_silent
+from hardware.driver.packets import FastPacketHandler
 from hardware.driver.port import DEFAULT_MARGIN_S, PortFactory, open_port, wrong_baud_hint
 from hardware.errors import HardwareError
 from hardware.joints import JointServo, JointTable
@@ -176,7 +177,7 @@ class ServoBus:
         self.firmware: dict[int, int] = {}
         self.fast = False
         self.port = None
-        self.ph = PacketHandler(2.0)
+        self.ph = FastPacketHandler()
         self.counters = _new_counters(self.table.names)
         self.telemetry: dict[str, dict[str, float]] = {}
         self._telemetry = telemetry.TelemetryScheduler.for_rate(len(self.table), telemetry_hz)
