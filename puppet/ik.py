@@ -113,6 +113,8 @@ class _LimbGroup:
         self.hi_k = [self.hi[:, k].copy() for k in range(self.hi.shape[1])]
         self.unit_sign = [bool(np.all(sk == 1.0)) for sk in self.sign_k]
         self.fixed_side = same_side  # a one-sided bend range: the hand's side is moot
+        self.one_sided = bool(same_side.all())
+        self.cols_flat = self.cols.ravel()
         # Joints solved from a direction (atan2), wrapped around the middle of their
         # unreachable arc; the bend joint comes from a distance and the ankle from a sum.
         self.wrapped = (0, 1, 2) if self.kind == "leg" else (0, 1)
@@ -219,11 +221,14 @@ class _LimbGroup:
         # Which side of the upper arm the hand lies on in the elbow's plane (matters only
         # for an elbow that bends both ways): the forearm turns by -bend about the elbow
         # axis to reach forward of the upper arm, whose forward is Rx(r) Ry(p) x.
-        cp, sp, cr, sr = np.cos(p), np.sin(p), np.cos(r), np.sin(r)
-        w = hand - self.upper[:, None] * np.stack((-sp, sr * cp, -cr * cp), axis=-1)
-        ahead = w[..., 0] * cp + (w[..., 1] * sr - w[..., 2] * cr) * sp
-        side = np.where(ahead >= 0.0, -1.0, 1.0)
-        side = np.where(self.fixed_side | (bend < 1e-9), self.bend_sign, side)
+        if self.one_sided:
+            side = self.bend_sign
+        else:
+            cp, sp, cr, sr = np.cos(p), np.sin(p), np.cos(r), np.sin(r)
+            w = hand - self.upper[:, None] * np.stack((-sp, sr * cp, -cr * cp), axis=-1)
+            ahead = w[..., 0] * cp + (w[..., 1] * sr - w[..., 2] * cr) * sp
+            side = np.where(ahead >= 0.0, -1.0, 1.0)
+            side = np.where(self.fixed_side | (bend < 1e-9), self.bend_sign, side)
         self._limit(side * bend, 2, raw, out)
         clamped = np.abs(out - raw) > 1e-12
         clamped[..., 2] |= reach
@@ -416,7 +421,10 @@ class IKMapper:
                     row = [placement.slot.get(m, -1) for m in limb.landmarks]
                     slots.append(row)
                     present.append([s >= 0 for s in row])
-                plan.append((g, np.array(slots), np.array(present)))
+                present = np.array(present)
+                # A leg follows its foot; an arm follows its elbow (the hand bends it).
+                active = present[:, 2] if g.kind == "leg" else present[:, 1]
+                plan.append((g, np.array(slots), present, active, bool(active.all())))
             self._plans[key] = plan
         return self._plans[key]
 
@@ -427,22 +435,23 @@ class IKMapper:
         disp, forward = placement.displacements(stacked)
         # A zero row for landmarks the model lacks (slot -1 picks it).
         disp = np.concatenate((disp, np.zeros((n, 1, 3))), axis=1)
-        angles = np.broadcast_to(self.rest, (n, len(self.rest))).copy()
-        for g, slots, present in self._plan(placement):
-            root_d = disp[:, slots[:, 0]]
-            mid = g.rest_mid + disp[:, slots[:, 1]] - root_d
-            end = g.rest_end + disp[:, slots[:, 2]] - root_d
+        angles = np.empty((n, len(self.rest)))
+        angles[:] = self.rest
+        for g, slots, present, active, all_active in self._plan(placement):
+            picked = disp[:, slots]  # (F, n, 3 landmarks, 3)
+            root_d = picked[:, :, 0]
+            mid = g.rest_mid + (picked[:, :, 1] - root_d)
+            end = g.rest_end + (picked[:, :, 2] - root_d)
             if g.kind == "leg":
-                active = present[:, 2]  # a leg follows its foot
                 out, clamped = g.solve_leg(end, mid, forward, present[:, 1])
             else:
-                active = present[:, 1]  # an arm follows its elbow (the hand bends it)
                 out, clamped = g.solve_arm(mid, end, present[:, 2])
-            if not active.all():
+            if not all_active:
                 out = np.where(active[:, None], out, g.rest)
                 clamped = clamped & active[:, None]
-            angles[:, g.cols.ravel()] = out.reshape(n, -1)
-            self._clamp_counts[g.cols.ravel()] += _sum(clamped, axis=0).ravel()
+            angles[:, g.cols_flat] = out.reshape(n, -1)
+            if clamped.any():
+                self._clamp_counts[g.cols_flat] += _sum(clamped, axis=0).ravel()
         return angles
 
 
