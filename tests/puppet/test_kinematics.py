@@ -153,3 +153,26 @@ def test_knee_behind_the_leg_is_mirrored_not_flipped(dancer, landmarks_of, level
     yaw = angles[:, dancer.index["hip_yaw_l"]]
     assert np.abs(np.diff(yaw)).max() < 0.1
     assert set(LANDMARKS) >= set(rest)
+
+
+@settings(max_examples=25, deadline=None)
+@given(
+    seed=st.integers(0, 2**32 - 1),
+    yaw=st.floats(-3.1, 3.1),
+    size=st.floats(0.5, 5.0),
+    shift=st.tuples(*[st.floats(-3.0, 3.0)] * 3),
+)
+def test_placement_ignores_where_the_model_stands_and_its_size(
+    dancer, landmarks_of, level_foot_poses, seed, yaw, size, shift
+):
+    """The puppet itself, scaled, turned about z and moved: the default scale undoes the
+    size, the model's pelvis frame undoes the turn and the shift, the angles come back."""
+    poses = level_foot_poses(dancer, 20, seed)
+    c, s = np.cos(yaw), np.sin(yaw)
+    rot = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+    model = {k: size * v @ rot.T + np.array(shift) for k, v in landmarks_of(dancer, poses).items()}
+    mapper = IKMapper(dancer)
+    angles = mapper.map_trajectory(model)
+    np.testing.assert_allclose(angles, poses, atol=1e-6)
+    mapper.reset({k: v[0] for k, v in model.items()})
+    assert mapper.scale == pytest.approx(1.0 / size)
