@@ -7,8 +7,9 @@ N servos, then a read of Present Position (4 bytes) from all N, either FAST_SYNC
 1. Without wire timing (replies as soon as decoded) for N = 1, 6, 12, 16: the cost of the
    SDK, the pty and the emulator itself. The emulator must not be the bottleneck: target
    under 1 ms for 16 servos, write + fast read.
-2. With wire timing (10 bits a byte at the line baud, Return Delay Time 0) at 1 and 4 Mbps
-   for N = 12, beside the computed wire ceiling (bytes x 10 / baud) and their ratio.
+2. With wire timing (10 bits a byte at the line baud) at 1 and 4 Mbps with Return Delay
+   Time 0, and at 1 Mbps with the factory 500 us, for N = 12, beside the computed wire
+   ceiling (bytes x 10 / baud + return delays) and their ratio.
 
 Run:  /work/venv/bin/python benchmarks/bench_bus.py [--cycles 500]
 """
@@ -70,12 +71,12 @@ def cpu_s(pid: int) -> float:
 
 
 def measure(
-    n: int, cycles: int, wire_time: bool, baud: int, fast: bool
+    n: int, cycles: int, wire_time: bool, baud: int, fast: bool, rdt: int = 0
 ) -> tuple[list[float], int, float, float]:
     """Successful cycle times, failed cycles, and CPU per cycle of the emulator and the client
     (CPU time is far less sensitive than wall time to other load on this shared machine)."""
     specs = [
-        ServoSpec(i, registers={"return_delay_time": 0, "torque_enable": 1})
+        ServoSpec(i, registers={"return_delay_time": rdt, "torque_enable": 1})
         for i in range(1, n + 1)
     ]
     with EmulatedBus(specs, baud=baud, wire_time=wire_time) as bus:
@@ -136,15 +137,15 @@ def main() -> int:
             name = "fast sync read" if fast else "sync read     "
             t = measure(n, args.cycles, wire_time=False, baud=1_000_000, fast=fast)
             print(f"   N={n:2d}  write + {name}: {summary(t)}")
-    print("\n2) wire timing on, Return Delay Time 0, N = 12")
-    for baud in (1_000_000, 4_000_000):
+    print("\n2) wire timing on, N = 12 (Return Delay Time in register units of 2 us)")
+    for baud, rdt in ((1_000_000, 0), (4_000_000, 0), (1_000_000, 250)):
         for fast in (True, False):
             name = "fast sync read" if fast else "sync read     "
-            t = measure(12, args.cycles, wire_time=True, baud=baud, fast=fast)
-            ceiling = wire_ceiling_s(12, baud, fast)
+            t = measure(12, args.cycles, wire_time=True, baud=baud, fast=fast, rdt=rdt)
+            ceiling = wire_ceiling_s(12, baud, fast, rdt * 2e-6)
             med = statistics.median(t[0])
             print(
-                f"   {baud / 1e6:.0f} Mbps  write + {name}: {summary(t)}  "
+                f"   {baud / 1e6:.0f} Mbps RDT {rdt:3d}  write + {name}: {summary(t)}  "
                 f"wire ceiling {ceiling * 1e6:6.0f} us  measured/ceiling {med / ceiling:5.2f}"
             )
     return 0

@@ -55,6 +55,22 @@ _SPANS: dict[tuple[str, int, int], tuple[int, tuple]] = {}
 _I32 = struct.Struct("<i")
 _I16 = struct.Struct("<h")
 _U16 = struct.Struct("<H")
+# Realtime Tick (120) .. Present Temperature (146): contiguous on every X-series table here,
+# so publishing is one pack_into. Order of _PRESENT_NAMES = order of the struct fields.
+_PRESENT_BLOCK = struct.Struct("<HBBhhiiiiHB")
+_PRESENT_NAMES = (
+    "realtime_tick",
+    "moving",
+    "moving_status",
+    "present_pwm",
+    None,  # present_current or present_load, per model
+    "present_velocity",
+    "present_position",
+    "velocity_trajectory",
+    "position_trajectory",
+    "present_input_voltage",
+    "present_temperature",
+)
 _STRUCTS = {
     (size, signed): struct.Struct("<" + (code if signed else code.upper()))
     for size, code in ((1, "b"), (2, "h"), (4, "i"))
@@ -112,6 +128,10 @@ class Servo:
         self.a_min_pos = t.min_position_limit.address
         self.a_max_pos = t.max_position_limit.address
         self.current_scale = t.present_current.scale if "present_current" in t else 0.001
+        names = [n or self.info.load_register for n in _PRESENT_NAMES]
+        self._present_slots = [(_STRUCTS[t[n].size, t[n].signed], t[n].address) for n in names]
+        offsets = [a - self.a_tick for _, a in self._present_slots]
+        self._block_layout = offsets == [0, 2, 3, 4, 6, 8, 12, 16, 20, 24, 26]
         self.stale = True
         self.t = now
         self.current_a = 0.0  # last published motor current, A (heats the model)
@@ -488,39 +508,54 @@ class Servo:
         _U16.pack_into(self.mem, self.a_tick, int(now * 1000) % 32768)
 
     def _publish(self) -> None:
-        """Write the present values into the control table memory."""
+        """Write the present values into the control table memory (one pack for the block)."""
         mem = self.mem
         self.stale = False
         q = self.present_q()
         offset = _I32.unpack_from(mem, self.a_homing)[0]
-        _I32.pack_into(mem, self.a_present_position, round(q) + offset)
-        vel = round(self.velocity / VELOCITY_UNIT)
-        _I32.pack_into(mem, self.a_present_velocity, vel)
+        velocity = self.velocity
+        vel = round(velocity / VELOCITY_UNIT)
         profile = self.profile
         cached = self._traj
         if cached[0] is profile and cached[1] == self.t:
             traj_p, traj_v, done = cached[2], cached[3], cached[4]
         else:
             traj_p, traj_v, done = profile.at(self.t)
-        _I32.pack_into(mem, self.a_pos_traj, round(traj_p) + offset)
-        _I32.pack_into(mem, self.a_vel_traj, round(traj_v / VELOCITY_UNIT))
-        mem[self.a_moving] = 1 if abs(vel) > _I32.unpack_from(mem, self.a_threshold)[0] else 0
+        moving = 1 if abs(vel) > _I32.unpack_from(mem, self.a_threshold)[0] else 0
         torque = mem[self.a_torque] == 1
         in_pos = torque and done and abs(profile.target - q) <= IN_POSITION_TICKS
-        mem[self.a_moving_status] = (1 if in_pos else 0) | (0 if done else 2) | (profile.kind << 4)
+        status = (1 if in_pos else 0) | (0 if done else 2) | (profile.kind << 4)
         top = max(_I32.unpack_from(mem, self.a_vlimit)[0], 1) * VELOCITY_UNIT
         current = self.current_a = self._current(torque, top)
-        if self.info.load_register == "present_load":
-            load = round(1000 * current / self.info.stall_current_a)
-            _I16.pack_into(mem, self.a_present_load, max(-1000, min(1000, load)))
+        info = self.info
+        if info.load_register == "present_load":
+            load = round(1000 * current / info.stall_current_a)
+            load = -1000 if load < -1000 else 1000 if load > 1000 else load
         else:
-            _I16.pack_into(mem, self.a_present_load, round(current / self.current_scale))
-        pwm = round(885 * max(-1.0, min(1.0, self.velocity / top))) if torque else 0
-        _I16.pack_into(mem, self.a_present_pwm, pwm)
-        _U16.pack_into(mem, self.a_voltage, round(self.voltage * 10))
-        mem[self.a_temperature] = max(0, min(255, round(self.temperature)))
-        _U16.pack_into(mem, self.a_tick, int(self.t * 1000) % 32768)
-        self.idle = not torque and not self.hand_script and self.velocity == 0.0
+            load = round(current / self.current_scale)
+        frac = velocity / top
+        pwm = round(885 * (-1.0 if frac < -1.0 else 1.0 if frac > 1.0 else frac)) if torque else 0
+        temperature = round(self.temperature)
+        temperature = 0 if temperature < 0 else 255 if temperature > 255 else temperature
+        values = (
+            int(self.t * 1000) % 32768,  # realtime tick
+            moving,
+            status,
+            pwm,
+            load,
+            vel,
+            round(q) + offset,  # present position
+            round(traj_v / VELOCITY_UNIT),
+            round(traj_p) + offset,
+            round(self.voltage * 10),
+            temperature,
+        )
+        if self._block_layout:
+            _PRESENT_BLOCK.pack_into(mem, self.a_tick, *values)
+        else:  # a model laid out differently: one register at a time
+            for (st, address), value in zip(self._present_slots, values, strict=True):
+                st.pack_into(mem, address, value)
+        self.idle = not torque and not self.hand_script and velocity == 0.0
 
     # --- faults and instructions ------------------------------------------------------------
     def inject(self, event: str, now: float) -> None:
