@@ -229,6 +229,8 @@ def animate(
     ax.set_title(f"{trajectory.meta.get('model', 'model')}: {title}", fontsize=9)
     (link_lines,) = ax.plot([], [], "-", color="tab:blue", lw=1.2, alpha=0.7)
     (dots,) = ax.plot([], [], "o", color="tab:red", ms=5)
+    still = np.ptp(pos, axis=0).max(axis=1) == 0.0  # fixed points (and what never moved)
+    ax.plot(pos[0, still, h], pos[0, still, v], "s", color="0.6", ms=4)
     (extra,) = ax.plot([], [], "-", color="k", lw=2.0)
     clock = ax.text(0.02, 0.96, "", transform=ax.transAxes, fontsize=8, va="top")
 
@@ -242,7 +244,7 @@ def animate(
 
     def draw(k: int) -> tuple[Any, ...]:
         p = pos[frames[k]]
-        dots.set_data(p[:, h], p[:, v])
+        dots.set_data(p[~still, h], p[~still, v])
         xs, ys = segments_xy([(p[a], p[b]) for a, b in links])
         link_lines.set_data(xs, ys)
         if overlay is not None:
