@@ -11,9 +11,10 @@ What it does, in the order the prompts ask (docs/puppet-format.md has the same l
    live angle and min/max are shown; Enter ends it. Readings are unwrapped (a jump of more
    than half a turn between samples is the encoder wrapping 4095 -> 0), so a range that
    crosses the wrap is measured as one continuous range.
-4. Per joint: direction. The person holds the joint turned in its positive direction (a
-   plain-words hint says which way that is); the sign of the move from zero is the
-   joint's direction ("+" or "-" typed instead states it, for a joint that cannot move).
+4. Per joint: direction. The person holds the joint turned a little to the side of the
+   zero pose with more room (plain words say which way that is); the sign of the move
+   from zero is the joint's direction ("+" or "-" typed instead states it, for a joint
+   that cannot move).
 5. Limits = the description's limits, narrowed to the measured range less a small margin.
    If the range (in raw ticks) does not sit inside 0..4095 - it crosses the wrap - a
    homing offset moves its middle to 2048, so position mode and the servo-side position
@@ -192,27 +193,32 @@ class StreamConsole:
 
 
 # --- the procedure ----------------------------------------------------------------------------
+# Per limb kind and joint: what a turn about the joint's axis (+, -) looks like at the
+# zero pose, in words a person at the puppet understands.
 _HINTS = {
-    ("leg", 0): "turn the leg so its toes point to the {side}",
-    ("leg", 1): "swing the leg sideways to the {side}",
-    ("leg", 2): "swing the leg backwards",
-    ("leg", 3): "bend the knee (foot goes back)",
-    ("leg", 4): "point the toes down",
-    ("arm", 0): "swing the arm sideways to the {side}",
-    ("arm", 1): "swing the arm backwards",
-    ("arm", 2): "bend the elbow (hand comes forward)",
+    ("leg", 0): ("turn the leg so its toes point to the left", "... to the right"),
+    ("leg", 1): ("swing the leg sideways to the left", "swing the leg sideways to the right"),
+    ("leg", 2): ("swing the leg backwards", "swing the leg forwards"),
+    ("leg", 3): ("bend the knee (foot goes back)", "bend the knee the other way (foot forward)"),
+    ("leg", 4): ("point the toes down", "lift the toes"),
+    ("arm", 0): ("swing the arm sideways to the left", "swing the arm sideways to the right"),
+    ("arm", 1): ("swing the arm backwards", "swing the arm forwards"),
+    ("arm", 2): ("bend the elbow the other way (hand goes back)", "bend the elbow (hand forward)"),
 }
 
 
-def positive_hint(description: Description, joint: Joint) -> str:
-    """Plain words for the positive direction of a joint (for the direction check)."""
+def direction_prompt(description: Description, joint: Joint) -> tuple[int, str]:
+    """Which way to ask a joint to move (+1 or -1, joint units: the side with more room,
+    so the person is never asked to push against a nearby stop) and the words for it."""
+    ask = 1 if joint.max_rad >= -joint.min_rad else -1
     for limb in description.limbs:
         if joint.name in limb.joints:
-            k = limb.joints.index(joint.name)
-            side = "left" if joint.axis_sign > 0 else "right"  # +x, +y turns are to the left
-            hint = _HINTS.get((limb.kind, k), "turn it the positive way")
-            return hint.format(side=side)
-    return "turn it the positive way"
+            pos, neg = _HINTS.get((limb.kind, limb.joints.index(joint.name)), ("", ""))
+            if pos:
+                if neg.startswith("..."):
+                    neg = pos.rsplit(" to the ", 1)[0] + neg[3:]
+                return ask, pos if ask * joint.axis_sign > 0 else neg
+    return ask, f"turn it the {'positive' if ask > 0 else 'negative'} way"
 
 
 @dataclass
@@ -353,17 +359,20 @@ def calibrate(
                 break
         # Direction: a known move from the zero pose ("+" or "-" states it instead, for a
         # joint that cannot be moved now, e.g. on the emulated bus).
+        ask, words = direction_prompt(description, j)
+        way = "positive" if ask > 0 else "negative"
         while True:
             answer = console.ask(
-                f"Direction of {j.name}: {positive_hint(description, j)}, a little, hold it "
-                "there, then press Enter (or type + or - if you know it):"
+                f"Direction of {j.name}: {words} (its {way} way), a little, hold it there, "
+                "then press Enter (or type + or - for its positive direction if you know it):"
             ).strip()
             if answer in ("+", "-"):
                 direction = 1 if answer == "+" else -1
                 break
             moved = tracker.update(raw(j)) - z
             if abs(moved) >= MIN_DIRECTION_TICKS:
-                direction = 1 if moved > 0 else -1
+                # ticks grew while the joint turned its `ask` way
+                direction = (1 if moved > 0 else -1) * ask
                 break
             say(f"  {j.name} moved only {moved} ticks from zero; move it further and try again.")
         cj = build_joint(j, z, seen[0], seen[1], direction, use_description)

@@ -127,10 +127,11 @@ class ScriptedPerson:
             for j in self.d.joints:
                 self.bus.move_by_hand(j.servo_id, self.zero[j.name])
             return ""
-        m = re.match(r"Direction of (\w+):", question)
+        m = re.match(r"Direction of (\w+): .* \(its (positive|negative) way\)", question)
         if m:
             j = self.d.joint(m.group(1))
-            raw = self.zero[j.name] + self.directions[j.name] * 0.2 * TICKS_PER_RAD
+            way = 1 if m.group(2) == "positive" else -1
+            raw = self.zero[j.name] + way * self.directions[j.name] * 0.2 * TICKS_PER_RAD
             self.bus.move_by_hand(j.servo_id, raw)
             return ""
         raise AssertionError(f"unexpected question: {question}")
@@ -343,3 +344,15 @@ def test_cli_errors_are_one_line(capsys, tmp_path):
         assert main(args) == 2
         err = capsys.readouterr().err
         assert message in err and len(err.strip().splitlines()) == 1, err
+
+
+def test_direction_prompts_ask_for_the_roomy_side_in_words(dancer):
+    from puppet.calibrate import direction_prompt
+
+    asks = {j.name: direction_prompt(dancer, j) for j in dancer.joints}
+    assert asks["knee_l"] == (1, "bend the knee (foot goes back)")
+    assert asks["elbow_r"] == (1, "bend the elbow (hand forward)")
+    assert asks["hip_yaw_r"] == (-1, "turn the leg so its toes point to the right")
+    assert asks["shoulder_roll_r"] == (-1, "swing the arm sideways to the right")
+    assert asks["shoulder_roll_l"] == (1, "swing the arm sideways to the left")
+    assert asks["hip_pitch_l"] == (-1, "swing the leg forwards")
