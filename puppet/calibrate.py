@@ -325,6 +325,7 @@ def calibrate(
     say("Zero pose recorded.")
 
     calibrated: list[JointServo] = []
+    wrap_explained = False
     for n, j in enumerate(description.joints, 1):
         tracker = trackers[j.name]
         z = zero[j.name]
@@ -392,10 +393,11 @@ def calibrate(
                 "range: the rest pose will be held at the nearest limit; check the zero pose "
                 "or the description's rest"
             )
-        if cj.homing_offset:
+        if cj.homing_offset and not wrap_explained:
+            wrap_explained = True
             say(
-                f"  note: {j.name}'s range crosses the encoder's 0/4095; the homing offset "
-                "moves it to the middle. Servos that reset their turn count at torque-on "
+                f"  note: {j.name}'s range crosses the encoder's 0/4095; a homing offset "
+                "moves it to the middle (so for every joint marked so). Servos that reset their turn count at torque-on "
                 "(after a power cycle `puppet calibrate --check` would report the joint out "
                 "of range) need the horn re-seated half a turn instead, then recalibrate."
             )
