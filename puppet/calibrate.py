@@ -397,7 +397,8 @@ def calibrate(
             wrap_explained = True
             say(
                 f"  note: {j.name}'s range crosses the encoder's 0/4095; a homing offset "
-                "moves it to the middle (so for every joint marked so). Servos that reset their turn count at torque-on "
+                "moves it to the middle (so for every joint marked so). Servos that reset "
+                "their turn count at torque-on "
                 "(after a power cycle `puppet calibrate --check` would report the joint out "
                 "of range) need the horn re-seated half a turn instead, then recalibrate."
             )
