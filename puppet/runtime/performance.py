@@ -164,6 +164,7 @@ class Performance:
         self._silent = np.zeros(n, dtype=np.int64)
         self._faulted = np.zeros(n, dtype=bool)
         self._last_goal = np.full(n, np.nan)
+        self._previous_goal = np.full(n, np.nan)
         self._fault_stop = False
         self.present_start: np.ndarray | None = None
         self.phase = "idle"
@@ -175,6 +176,7 @@ class Performance:
         with self.watch.section("bus"):
             result = self.bus.cycle(goal)
         sent = self.table.to_rad(np.asarray(result.goal_ticks))
+        self._previous_goal = self._last_goal
         self._last_goal = sent
         self._check_faults(result)
         if self.on_cycle is not None:
@@ -263,7 +265,9 @@ class Performance:
             with self.watch.section("record"):
                 if self.take is not None:
                     self.take.write(t, self._last_goal, present)
-            err = np.abs(present - self._last_goal)
+            # Tracking error: the present pose against the goal sent one cycle earlier (the
+            # read follows the write at once, so the servo has had one period for it).
+            err = np.abs(present - self._previous_goal)
             err = err[~self._faulted & np.isfinite(err)]
             self.stats.cycle(
                 t_s=t,

@@ -118,11 +118,14 @@ class RunStats:
 
     @property
     def rate_hz_achieved(self) -> float:
-        """Cycles per second of wall time, from when the cycles actually started."""
-        if self.first_woke_s is None or self.last_woke_s is None:
-            return 0.0
-        span = self.last_woke_s - self.first_woke_s + 1.0 / self.rate_hz_target
-        return self.frames / span if span > 0 else 0.0
+        """Cycles run per second over the dance.
+
+        Every cycle starts at or after its own deadline and missed deadlines are skipped, so
+        frames over the span of their deadlines is the rate the loop really kept (it can only
+        fall below the target, by the overruns); how late each cycle started is the jitter.
+        """
+        d = self.duration_s
+        return self.frames / d if d > 0 else 0.0
 
     def jitter_us(self, q: float) -> float:
         if not self._late_us:

@@ -7,6 +7,7 @@ stream) because it is the one place a user sees how the performance went.
 
 from __future__ import annotations
 
+import shutil
 import sys
 import time
 from typing import Any, TextIO
@@ -35,7 +36,8 @@ class StatusLine:
         if now - self._last < self._min_interval:
             return
         self._last = now
-        line = format_status(stats, phase, telemetry)
+        width = shutil.get_terminal_size((120, 24)).columns - 1
+        line = format_status(stats, phase, telemetry)[:width]  # never wrap: \r repaints
         pad = max(0, self._width - len(line))
         self._width = len(line)
         self.stream.write("\r" + line + " " * pad)
