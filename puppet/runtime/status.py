@@ -19,7 +19,11 @@ class StatusLine:
     """Repaint one line at most ``refresh_hz`` times a second while streaming."""
 
     def __init__(
-        self, stream: TextIO | None = None, enabled: bool | None = None, refresh_hz: float = 4.0
+        self,
+        stream: TextIO | None = None,
+        enabled: bool | None = None,
+        refresh_hz: float = 4.0,
+        width: int | None = None,
     ) -> None:
         self.stream = stream if stream is not None else sys.stderr
         if enabled is None:
@@ -28,6 +32,7 @@ class StatusLine:
         self._min_interval = 1.0 / refresh_hz
         self._last = 0.0
         self._width = 0
+        self.columns = width
 
     def update(self, stats: RunStats, phase: str, telemetry: dict[str, Any] | None = None) -> None:
         if not self.enabled:
@@ -36,7 +41,7 @@ class StatusLine:
         if now - self._last < self._min_interval:
             return
         self._last = now
-        width = shutil.get_terminal_size((120, 24)).columns - 1
+        width = self.columns or shutil.get_terminal_size((120, 24)).columns - 1
         line = format_status(stats, phase, telemetry)[:width]  # never wrap: \r repaints
         pad = max(0, self._width - len(line))
         self._width = len(line)
@@ -58,24 +63,25 @@ def _isatty(stream: TextIO) -> bool:
 
 
 def format_status(stats: RunStats, phase: str, telemetry: dict[str, Any] | None = None) -> str:
-    """One line: phase, time, rate, jitter, overruns, read failures, tracking, temps, volts."""
+    """One line: phase, time, rate, jitter p99, overruns, read failures,
+    tracking error, hottest servo, lowest voltage, servos with hardware errors."""
     parts = [
-        f"{phase:<9}",
-        f"t={stats.duration_s:6.1f}s",
-        f"{stats.rate_hz_achieved:6.1f}/{stats.rate_hz_target:g} Hz",
-        f"jitter p99 {stats.jitter_us(99):6.0f} us",
+        f"{phase:<8}",
+        f"{stats.duration_s:6.1f}s",
+        f"{stats.rate_hz_achieved:5.1f}/{stats.rate_hz_target:g}Hz",
+        f"p99 {stats.jitter_us(99):4.0f}us",
         f"overruns {stats.overruns}",
         f"read fail {stats.read_failures}",
-        f"track {stats.tracking_error_rad_max:5.3f} rad",
+        f"track {stats.tracking_error_rad_max:.3f}rad",
     ]
     tel = telemetry or {}
     if tel.get("temperature_c_max") is not None:
-        parts.append(f"temp max {tel['temperature_c_max']:.0f} C")
+        parts.append(f"{tel['temperature_c_max']:.0f}C")
     if tel.get("voltage_v_min") is not None:
-        parts.append(f"volt min {tel['voltage_v_min']:.1f} V")
+        parts.append(f"{tel['voltage_v_min']:.1f}V")
     if stats.hardware_errors:
         parts.append("HW ERR " + ",".join(e["joint"] for e in stats.hardware_errors))
-    return " | ".join(parts)
+    return " ".join(parts)
 
 
 def format_summary(stats: RunStats) -> str:

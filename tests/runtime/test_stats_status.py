@@ -53,10 +53,10 @@ def test_status_line_only_on_a_terminal() -> None:
     StatusLine(quiet).update(s, "dance")
     assert quiet.getvalue() == ""
     tty = _Tty()
-    line = StatusLine(tty, enabled=True)
+    line = StatusLine(tty, enabled=True, width=200)
     line.update(s, "dance", {"temperature_c_max": 41.0, "voltage_v_min": 4.9})
     out = tty.getvalue()
-    assert out.startswith("\r") and "overruns 0" in out and "41 C" in out and "4.9 V" in out
+    assert out.startswith("\r") and "overruns 0" in out and "41C" in out and "4.9V" in out
     line.clear()
     assert tty.getvalue().endswith("\r")
 
