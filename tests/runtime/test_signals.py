@@ -94,3 +94,22 @@ def test_sigkill_leaves_a_readable_take_and_the_watchdog_stops_the_servos(
     history = rt.goal_history(emulator, table)
     last_rows = table.to_ticks(t.goal[-2:])
     assert any(np.array_equal(history[-1], r) for r in last_rows) or len(history) > t.frames
+
+
+def test_second_sigint_turns_torque_off_at_once(rt, emulator, table, calibrated, tmp_path, cli_env):
+    take = tmp_path / "t.csv"
+    proc = _start(rt, emulator, take, cli_env, "--ramp-speed", "0.2")  # a long stop ramp
+    _wait_rows(proc, take, 60)
+    proc.send_signal(signal.SIGINT)
+    time.sleep(0.3)  # now ramping to rest, slowly
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=30)
+    assert proc.returncode == 130, err
+    assert "at once" in err
+    t = read_take(take)
+    assert t.complete and t.end["exit_reason"] == "interrupted"
+    assert all(emulator.read(int(i), "torque_enable") == 0 for i in table.ids)
+    # The stop ramp was cut short: the last goal is not the rest pose.
+    assert not np.array_equal(
+        rt.goal_history(emulator, table)[-1], rt.rest_ticks(calibrated, table)
+    )
