@@ -34,14 +34,36 @@ class Param:
     meaning: str
     default: float
     choices: Mapping[int, str] = field(default_factory=dict)  # preset codes -> names
+    above: float | None = None  # the value must be > above
+    at_least: float | None = None  # ... >= at_least
+    at_most: float | None = None  # ... <= at_most
 
     def describe_choices(self) -> str:
         return ", ".join(f"{k} = {v}" for k, v in self.choices.items())
 
+    def check(self, value: float) -> str | None:
+        """Why `value` is not acceptable, or None."""
+        if self.choices and (value != round(value) or round(value) not in self.choices):
+            return f"is not one of {self.describe_choices()}"
+        if self.above is not None and not value > self.above:
+            return f"must be > {self.above:g} {self.unit}"
+        if self.at_least is not None and value < self.at_least:
+            return f"must be >= {self.at_least:g} {self.unit}"
+        if self.at_most is not None and value > self.at_most:
+            return f"must be <= {self.at_most:g} {self.unit}"
+        return None
+
 
 # Parameters every verb has: the tempo and the three Laban-style efforts of the paper.
 COMMON_PARAMS: tuple[Param, ...] = (
-    Param("bpm", "beats/min", "tempo: the verb's cycle spans its documented beats", 120.0),
+    Param(
+        "bpm",
+        "beats/min",
+        "tempo: the verb's cycle spans its documented beats",
+        120.0,
+        above=0.0,
+        at_most=600.0,
+    ),
     Param(
         "weight",
         "-1..1",
@@ -111,18 +133,18 @@ class Verb:
                 raise ModelError(
                     f"verb:{self.name}: [params]: '{key}' must be a finite number, not {value!r}"
                 )
-            param = known[key]
-            if param.choices and (number != round(number) or round(number) not in param.choices):
+            problem = known[key].check(number)
+            if problem:
                 raise ModelError(
-                    f"verb:{self.name}: [params]: '{key}' = {value!r} is not one of "
-                    f"{param.describe_choices()}"
+                    f"verb:{self.name}: [params]: '{key}' = {value!r} {problem} "
+                    f"(`puppet verbs {self.name}` explains it)"
                 )
             values[key] = number
         if tempo is not None:
             values["bpm"] = float(tempo)
-        if not (values["bpm"] > 0 and math.isfinite(values["bpm"])):
+        if not (0 < values["bpm"] <= 600 and math.isfinite(values["bpm"])):
             raise ModelError(
-                f"verb:{self.name}: tempo must be a positive number of beats per minute, "
+                f"verb:{self.name}: tempo must be within 0..600 beats per minute, "
                 f"not {values['bpm']:g}"
             )
         for effort in ("weight", "time", "flow"):
@@ -141,7 +163,15 @@ class Verb:
     ) -> dict[str, Any]:
         """The model document (a dict shaped like a parsed TOML model file)."""
         values = self.resolve(overrides, tempo, quality)
-        doc = self.builder(values)
+        try:
+            doc = self.builder(values)
+        except (ValueError, ZeroDivisionError, ArithmeticError) as exc:
+            # a combination the bounds of single parameters cannot catch (e.g. a damping
+            # too strong for the 1 ms step at that tempo)
+            raise ModelError(
+                f"verb:{self.name}: these parameter values cannot make a stable model "
+                f"({exc}); move them back toward the defaults (`puppet verbs {self.name}`)"
+            ) from None
         doc.setdefault("params", {}).update(values)
         return doc
 

@@ -158,3 +158,17 @@ def test_views_per_verb_and_overlay_is_drawn(tmp_path):
     with Image.open(out) as image:
         assert image.n_frames == len(shown)
     assert sorted(set(calls)) == shown
+
+
+def test_any_parameter_value_builds_or_is_refused_in_one_line():
+    """Zero, negative and huge values of every parameter: a model, or a ModelError."""
+    from sim.errors import ModelError
+
+    for name, verb in REGISTRY.items():
+        for p in verb.all_params:
+            for value in (0.0, -1.0, 1e6):
+                try:
+                    Simulation(load_model(name, {p.name: value})).step(10)
+                except ModelError as exc:
+                    message = str(exc)
+                    assert "\n" not in message and message.startswith(("verb:", "[")), message
