@@ -58,7 +58,8 @@ SIDES = {"left": 1.0, "right": -1.0}
 
 _TOP_KEYS = {"puppet", "placement", "segments", "limb", "joint"}
 _PUPPET_KEYS = {"name", "format_version", "pelvis_height", "description"}
-_PLACEMENT_KEYS = {"reference_leg_length"}
+_PLACEMENT_KEYS = {"reference_leg_length", "missing_feet"}
+MISSING_FEET = ("rest", "planted")
 _LIMB_KEYS = {"name", "kind", "side", "joints", "landmarks", "segments"}
 _JOINT_KEYS = {"name", "servo_id", "model", "axis", "parent", "limits", "rest"}
 
@@ -102,6 +103,9 @@ class Description:
     segments: dict[str, float]
     joints: tuple[Joint, ...]
     limbs: tuple[Limb, ...]
+    # "rest": a leg whose foot the model lacks stays at rest; "planted": its foot stays
+    # where it started in the world, so a model's pelvis motion (sway) moves the legs.
+    missing_feet: str = "rest"
 
     @property
     def joint_names(self) -> tuple[str, ...]:
@@ -204,6 +208,12 @@ def parse_description(data: dict, label: str = "<description>") -> Description:
         placement.get("reference_leg_length", 0.9),
         positive=True,
     )
+    missing_feet = placement.get("missing_feet", "rest")
+    if missing_feet not in MISSING_FEET:
+        raise PuppetError(
+            f"{label}: [placement] missing_feet {missing_feet!r} must be one of "
+            f"{', '.join(MISSING_FEET)}"
+        )
     segments_raw = data.get("segments")
     if not isinstance(segments_raw, dict) or not segments_raw:
         raise PuppetError(f"{label}: missing [segments] table (segment lengths in metres)")
@@ -225,6 +235,7 @@ def parse_description(data: dict, label: str = "<description>") -> Description:
         source=label,
         pelvis_height=pelvis_height,
         reference_leg_length=ref_leg,
+        missing_feet=missing_feet,
         segments=segments,
         joints=tuple(joints),
         limbs=tuple(limbs),

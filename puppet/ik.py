@@ -307,9 +307,18 @@ class Placement:
         if not (np.isfinite(scale) and scale > 0):
             raise PuppetError(f"--scale must be a positive number, got {scale!r}")
         self.scale = float(scale)
+        # Landmarks the mapper adds itself (planted feet): constant, after the model's own.
+        self.real_names = self.names
+        self.planted: dict[str, np.ndarray] = {}
 
     def stack(self, marks: Mapping[str, np.ndarray]) -> np.ndarray:
         """Frames (F, 3) per landmark -> (F, L, 3) in this placement's order."""
+        if self.planted:
+            n_frames = marks[self.real_names[0]].shape[0]
+            marks = {
+                **marks,
+                **{k: np.broadcast_to(v, (n_frames, 3)) for k, v in self.planted.items()},
+            }
         try:
             return np.stack([marks[k] for k in self.names], axis=1)
         except KeyError as exc:
@@ -371,9 +380,29 @@ class IKMapper:
         return None if self._placement is None else self._placement.scale
 
     def _placement_for(self, first: Mapping[str, np.ndarray]) -> Placement:
-        return Placement(
-            first, self.scale_override, self.description.reference_leg_length, self.puppet_leg
+        d = self.description
+        placement = Placement(first, self.scale_override, d.reference_leg_length, self.puppet_leg)
+        has_root = "pelvis" in first or ("hip_l" in first and "hip_r" in first)
+        if d.missing_feet != "planted" or not has_root:
+            return placement
+        # Plant each missing foot where the puppet's rest foot is, seen from the model's
+        # starting pelvis: constant in the world, so the pelvis moves over it.
+        marks = {k: np.asarray(v, dtype=np.float64).reshape(1, 3) for k, v in first.items()}
+        origin, rot = pelvis_frames(marks, 1)
+        planted = {}
+        for limb in d.limbs:
+            foot = limb.landmarks[2]
+            if limb.kind == "leg" and foot not in first:
+                local = (self._rest_points[foot] - self._rest_points["pelvis"]) / placement.scale
+                planted[foot] = origin[0] + rot[0] @ local
+        if not planted:
+            return placement
+        augmented = Placement(
+            {**first, **planted}, placement.scale, d.reference_leg_length, self.puppet_leg
         )
+        augmented.real_names = placement.names
+        augmented.planted = planted
+        return augmented
 
     def reset(self, first_landmarks: Mapping[str, np.ndarray]) -> None:
         """Start a live mapping: the model's first frame is the puppet's rest pose."""
@@ -385,7 +414,9 @@ class IKMapper:
             self.reset(landmarks)
         placement = self._placement
         try:
-            stacked = np.array([[landmarks[k] for k in placement.names]], dtype=np.float64)
+            rows = [landmarks[k] for k in placement.real_names]
+            rows += placement.planted.values()
+            stacked = np.array([rows], dtype=np.float64)
         except KeyError as exc:
             raise PuppetError(
                 f"landmark {exc.args[0]!r} was in the first frame but is missing now; "

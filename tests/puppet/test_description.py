@@ -48,6 +48,10 @@ BAD = {
         lambda t: t.replace("shin = 0.125", "calf = 0.125", 1),
         r"missing segment 'shin'",
     ),
+    "bad placement rule": (
+        lambda t: t.replace("reference_leg_length = 0.9", 'missing_feet = "floating"', 1),
+        r"\[placement\] missing_feet 'floating' must be one of rest, planted",
+    ),
     "unknown key": (
         lambda t: t.replace("rest = 0.4\n", "rest = 0.4\nspeed = 3\n", 1),
         r"unknown key 'speed'",

@@ -77,3 +77,38 @@ def test_walk_alternates_the_legs(dancer):
     left, right = angles[:, i["hip_pitch_l"]], angles[:, i["hip_pitch_r"]]
     assert np.ptp(left) > 0.05 and np.ptp(right) > 0.05
     assert np.corrcoef(left, right)[0, 1] < -0.5  # one leg forward while the other is back
+
+
+def test_planted_feet_let_a_pelvis_only_model_move_the_legs(dancer, tmp_path):
+    """sway has only a pelvis: by default the puppet stays at rest; with
+    `[placement] missing_feet = "planted"` its feet stay put and the pelvis sways over them."""
+    from importlib import resources
+
+    from puppet.description import load_description
+
+    text = (resources.files("puppet") / "puppets" / "dancer.toml").read_text()
+    planted = tmp_path / "planted.toml"
+    planted.write_text(
+        text.replace(
+            "reference_leg_length = 0.9", 'reference_leg_length = 0.9\nmissing_feet = "planted"'
+        )
+    )
+    description = load_description(planted)
+    trajectory = Simulation(load_model("sway")).run(DURATION_S, RATE_HZ)
+    marks = trajectory.landmark_positions()
+    assert set(marks) == {"pelvis"}
+    assert np.all(IKMapper(dancer).map_trajectory(marks) == dancer.rest)
+    mapper = IKMapper(description)
+    angles = mapper.map_trajectory(marks)
+    i = description.index
+    pelvis_y = marks["pelvis"][:, 1] - marks["pelvis"][0, 1]
+    roll_l = angles[:, i["hip_roll_l"]]
+    assert np.ptp(roll_l) > 0.05 and np.ptp(angles[:, i["hip_roll_r"]]) > 0.05
+    # The pelvis sways left: seen from the pelvis the planted feet go right (negative roll).
+    assert np.corrcoef(pelvis_y, roll_l)[0, 1] < -0.9
+    step = np.abs(np.diff(angles, axis=0)).max()
+    assert step <= _servo_speed_rad_s("XL330-M288") / RATE_HZ
+    # The live path plants the same feet.
+    mapper.reset({"pelvis": marks["pelvis"][0]})
+    live = np.array([mapper.map_frame({"pelvis": p}) for p in marks["pelvis"][:50]])
+    np.testing.assert_allclose(live, angles[:50], atol=1e-12)
