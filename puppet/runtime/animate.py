@@ -1,8 +1,9 @@
 """``--animate``: what the servos actually did, beside the reference, as a GIF.
 
-Both poses go through the puppet's forward kinematics: the reference is the goal the loop
-sent each cycle, the servos' pose is the Present Position read back in the same cycle. The
-two stick figures side by side show lag, clamps and faults at a glance.
+Both poses go through the puppet's forward kinematics (`puppet.stick.segments`): the
+reference is the goal the loop sent each cycle, the servos' pose is the Present Position
+read back in the same cycle. The two stick figures side by side show lag, clamps and faults
+at a glance.
 """
 
 from __future__ import annotations
@@ -15,13 +16,6 @@ import numpy as np
 from puppet.errors import PuppetError
 
 FPS = 20
-CHAINS = (
-    ("pelvis", "hip_l", "knee_l", "foot_l", "toe_l"),
-    ("pelvis", "hip_r", "knee_r", "foot_r", "toe_r"),
-    ("pelvis", "chest", "head"),
-    ("chest", "shoulder_l", "elbow_l", "hand_l"),
-    ("chest", "shoulder_r", "elbow_r", "hand_r"),
-)
 
 
 class Recorder:
@@ -57,6 +51,15 @@ def _project(p: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return p[..., 1] + 0.35 * p[..., 0], p[..., 2] + 0.2 * p[..., 0]
 
 
+def _figure(description: Any, angles: np.ndarray) -> np.ndarray:
+    """(S, 2, 2) projected stick segments of one pose (`puppet.stick.segments`)."""
+    from puppet.stick import segments
+
+    segs = np.array([[a, b] for a, b in segments(description, angles)])
+    u, v = _project(segs)
+    return np.stack([u, v], axis=-1)
+
+
 def render_pair(
     path: str | Path,
     description: Any,
@@ -71,43 +74,39 @@ def render_pair(
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
     from matplotlib.animation import FuncAnimation, PillowWriter
-
-    from puppet.fk import fk
+    from matplotlib.collections import LineCollection
 
     order = [joint_names.index(n) for n in description.joint_names]
-    ref_pts = fk(description, reference[:, order])
-    srv_pts = fk(description, servos[:, order])
-    chains = [c for c in CHAINS if all(k in ref_pts for k in c)]
-    all_pts = np.concatenate([np.stack(list(d.values()), 1) for d in (ref_pts, srv_pts)], 1)
-    u, v = _project(all_pts)
+    frames = [
+        (_figure(description, r[order]), _figure(description, s[order]))
+        for r, s in zip(reference, servos, strict=True)
+    ]
+    every = np.concatenate([np.concatenate(pair) for pair in frames]).reshape(-1, 2)
     pad = 0.05
     fig, axes = plt.subplots(1, 2, figsize=(6.4, 3.6), dpi=80)
-    lines = []
+    collections = []
     for ax, title, colour in (
         (axes[0], "reference (goal)", "tab:blue"),
         (axes[1], "servos (present)", "tab:orange"),
     ):
         ax.set_title(title, fontsize=9)
-        ax.set_xlim(u.min() - pad, u.max() + pad)
-        ax.set_ylim(min(0.0, v.min()) - pad, v.max() + pad)
+        ax.set_xlim(every[:, 0].min() - pad, every[:, 0].max() + pad)
+        ax.set_ylim(min(0.0, every[:, 1].min()) - pad, every[:, 1].max() + pad)
         ax.set_aspect("equal")
         ax.axhline(0.0, color="0.7", lw=0.8)
         ax.set_xticks([])
         ax.set_yticks([])
-        lines.append([(ax.plot([], [], "-o", color=colour, lw=2, ms=3)[0], c) for c in chains])
+        lines = LineCollection([], colors=colour, linewidths=2)
+        ax.add_collection(lines)
+        collections.append(lines)
     fig.tight_layout()
-    n = reference.shape[0]
 
     def draw(k: int):
-        artists = []
-        for pts, group in ((ref_pts, lines[0]), (srv_pts, lines[1])):
-            for line, chain in group:
-                xs, ys = _project(np.stack([pts[name][k] for name in chain]))
-                line.set_data(xs, ys)
-                artists.append(line)
-        return artists
+        for lines, segs in zip(collections, frames[k], strict=True):
+            lines.set_segments(list(segs))
+        return collections
 
-    anim = FuncAnimation(fig, draw, frames=n, blit=True)
+    anim = FuncAnimation(fig, draw, frames=len(frames), blit=True)
     out = Path(path)
     tmp = out.with_name(out.stem + ".tmp" + out.suffix)
     anim.save(tmp, writer=PillowWriter(fps=fps))
