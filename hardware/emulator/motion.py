@@ -13,14 +13,13 @@ Units here are raw ticks and seconds (ticks/s, ticks/s^2); the servo converts re
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from typing import NamedTuple
 
 INFINITE_ACCEL = 1.0e9  # ticks/s^2 for Profile Acceleration 0 ("infinite": a velocity step)
 
 
-@dataclass(frozen=True, slots=True)
-class Segment:
-    """Constant acceleration from (t0, p0, v0) for ``duration`` seconds."""
+class Segment(NamedTuple):
+    """Constant acceleration from (t0, p0, v0) for ``duration`` seconds (a tuple: cheap)."""
 
     t0: float
     p0: float

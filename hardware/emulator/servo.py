@@ -142,6 +142,7 @@ class Servo:
         self._traj: tuple = (None, 0.0, 0.0, 0.0, True)  # last profile evaluation, reused
         self.velocity_target = 0.0
         self.temperature = self.info.ambient_temperature_c
+        self._thermal_t = now
         self.voltage = self.info.nominal_voltage_v
         self.forced_current: float | None = None
         self.online = True
@@ -409,7 +410,9 @@ class Servo:
         elif self.idle:
             self._publish_tick(now)
             return
-        self._thermal(dt)
+        if now - self._thermal_t > 0.1:  # a 60 s thermal time constant: 10 Hz is plenty
+            self._thermal(now - self._thermal_t)
+            self._thermal_t = now
         self.stale = True  # published lazily, by the next read (most ticks have none)
 
     def refresh(self, now: float) -> None:
