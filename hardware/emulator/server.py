@@ -27,6 +27,11 @@ with wire_time, 20 ms without: the SDK writes each packet in one call, so a real
 only happens when a test or a broken client makes one, and a loaded machine must not make
 normal traffic flaky.
 
+Framing: instruction packets are framed by LEN, then unstuffed. dynamixel-sdk 4.1.0 never
+stuffs its instruction packets (txPacket ignores the list addStuffing returns when the
+packet grows), so an unstuffed FF FF FD inside the params is accepted, as a length-framed
+servo parser would; correctly stuffed packets are unstuffed. Status replies are stuffed.
+
 Replies and the Status Return Level: PING is always answered; READ and the sync/bulk reads
 when SRL >= 1; everything else when SRL = 2. Broadcast (0xFE) gets no reply except PING
 and the reads. ACTION is never answered (the SDK does not read a reply to it). A READ
