@@ -412,6 +412,9 @@ class BusServer:
                     replies.append((servo, build_status(servo.id, error | servo.error_byte, data)))
         if fast and segments:
             replies.append((first, build_fast_status(segments)))  # type: ignore[arg-type]
+            if self.trace:
+                parts = ", ".join(f"{i}: err={e} data={d.hex(' ')}" for e, i, d in segments)
+                self.trace.event(now, f"fast reply segments {parts}")
         return replies
 
     # --- bytes out ------------------------------------------------------------------------------
