@@ -110,14 +110,20 @@ SWAY = Verb(
 
 
 def squat_geometry(v: dict[str, float]) -> dict[str, np.ndarray]:
-    """Hip, knee and foot of the standing leg, the knee slightly bent outward."""
+    """Hip, knee and foot of the standing leg, the knee slightly bent outward (turned
+    `knee_forward` toward the front), and the horizontal normal of the leg's plane."""
     side = 1.0 if v["side"] >= 0 else -1.0
     y = side * v["hip_width"] / 2.0
     hip = np.array([0.0, y, PELVIS_Z])
     foot = np.array([0.0, y, 0.0])
-    out = np.array([0.0, side, 0.0])
+    f = v["knee_forward"]
+    out = np.array([math.sin(f), side * math.cos(f), 0.0])
+    normal = np.array([side * math.cos(f), -math.sin(f), 0.0])
     knee = 0.5 * (hip + foot) + v["knee_bend"] * out
-    return {"hip": hip, "knee": knee, "foot": foot, "out": out}
+    return {"hip": hip, "knee": knee, "foot": foot, "out": out, "normal": normal}
+
+
+KNEE_PLANE_REACH = 5.0  # m: the anchor of the knee's plane hold, far along the normal
 
 
 def squat_effective_mass(v: dict[str, float], m_hip: float, m_knee: float) -> float:
@@ -161,21 +167,23 @@ def build_squat(v: dict[str, float]) -> dict[str, Any]:
         mass("hip", m_hip, g["hip"]),
         mass("knee", m_knee, g["knee"]),
         fixed("foot", g["foot"]),
-        fixed("knee_plane", g["knee"]),
+        fixed("knee_plane", g["knee"] + KNEE_PLANE_REACH * g["normal"]),
     ]
     links = [
         spring("hip", "knee", k_seg, z_seg, name="thigh"),
         spring("knee", "foot", k_seg, z_seg, name="shin"),
         spring("hip", "foot", k_hf, z_hf, rest_length=rest_hf, name="fold"),
         # the triangle is planar (paper fig. 2): the foot's grip keeps the knee in the leg's
-        # frontal plane; without it the knee could spin freely about the hip-foot line
+        # plane; without it the knee could spin freely about the hip-foot line. A long
+        # horizontal spring along the plane's normal resists leaving the plane (first order)
+        # and barely the folding in it (second order: 6 mm of stretch for 25 cm of fold)
         spring(
             "knee",
             "knee_plane",
             v["knee_hold"],
             v["knee_hold"] * 0.02,
-            rest_length=0.0,
-            axes="x",
+            rest_length=KNEE_PLANE_REACH,
+            axes="xy",
             name="knee plane",
         ),
     ]
@@ -228,11 +236,15 @@ SQUAT = Verb(
             above=0.0,
         ),
         Param("leg_damping", "N s/m", "thigh and shin dampers", 5.0, at_least=0.0),
+        Param("knee_bend", "m", "initial knee offset from the hip-foot line", 0.03, above=0.0),
+        Param("knee_hold", "N/m", "keeps the knee in the leg's plane", 300.0, at_least=0.0),
         Param(
-            "knee_bend", "m", "initial outward knee offset from the hip-foot line", 0.03, above=0.0
-        ),
-        Param(
-            "knee_hold", "N/m", "keeps the knee in the leg's frontal plane (X)", 300.0, at_least=0.0
+            "knee_forward",
+            "rad",
+            "knee direction: 0 straight out (the paper's sideways knee), pi/2 forward",
+            0.5,
+            at_least=0.0,
+            at_most=1.5708,
         ),
         Param("hip_width", "m", "distance between the two hips", 0.2, at_least=0.0),
         Param(
