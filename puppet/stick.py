@@ -59,10 +59,12 @@ class StickOverlay:
         description: Description | str,
         landmarks: Mapping[str, np.ndarray],
         scale: float | None = None,
+        offset: tuple[float, float, float] = (0.0, 0.0, 0.0),
     ):
         if not isinstance(description, Description):
             description = load_description(description)
         self.description = description
+        self.offset = np.asarray(offset, dtype=np.float64)  # m, model frame: stand beside
         marks = {k: np.asarray(v, dtype=np.float64) for k, v in known_landmarks(landmarks).items()}
         self.mapper = IKMapper(description, scale=scale)
         self.angles = self.mapper.map_trajectory(marks)
@@ -91,7 +93,8 @@ class StickOverlay:
         rot, origin = self.rot[frame], self.origin[frame]
 
         def to_model(p: np.ndarray) -> np.ndarray:
-            return origin + rot @ ((p - self.anchor_puppet) / self.scale + self.anchor_model)
+            local = (p - self.anchor_puppet) / self.scale + self.anchor_model
+            return origin + rot @ local + self.offset
 
         out = []
         for chain in _chains(self.description):
