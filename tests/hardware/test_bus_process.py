@@ -10,7 +10,7 @@ import sys
 import time
 
 import pytest
-from dynamixel_sdk import COMM_RX_CORRUPT, COMM_RX_TIMEOUT, COMM_SUCCESS
+from dynamixel_sdk import COMM_RX_CORRUPT, COMM_RX_TIMEOUT, COMM_SUCCESS, GroupSyncRead
 
 from hardware.emulator import EmulatedBus, ServoSpec
 from hardware.errors import HardwareError
@@ -52,6 +52,23 @@ def test_wire_time_makes_bytes_and_return_delay_take_time(connect):
         assert min(times) >= floor * 0.95  # never faster than the wire allows
         bus.write(1, "return_delay_time", 0)
         assert c.ph.ping(c.port, 1)[1] == COMM_SUCCESS
+
+
+def test_wire_time_sync_read_replies_follow_each_other(connect):
+    specs = [ServoSpec(i, registers={"return_delay_time": 100}) for i in (1, 2, 3)]
+    with EmulatedBus(specs, baud=57_600, wire_time=True) as bus:
+        c = connect(bus, 57_600)
+        reader = GroupSyncRead(c.port, c.ph, 132, 4)
+        for i in (1, 2, 3):
+            reader.addParam(i)
+        # 17 bytes out, then 3 x (200 us delay + 15 bytes) back.
+        floor = (17 + 3 * 15) * 10 / 57_600 + 3 * 200e-6
+        times = []
+        for _ in range(3):
+            t0 = time.perf_counter()
+            assert reader.txRxPacket() == COMM_SUCCESS
+            times.append(time.perf_counter() - t0)
+        assert min(times) >= floor * 0.95
 
 
 def test_drop_corrupt_latency_faults(connect):
@@ -106,6 +123,11 @@ def test_scheduled_fault_events(connect, until):
         assert c.ph.ping(c.port, 2)[1] == COMM_RX_TIMEOUT
         bus.inject(2, "replug")
         assert c.ph.ping(c.port, 2)[1] == COMM_SUCCESS
+        t0 = time.monotonic()
+        bus.inject(2, "electrical_shock", at_s=0.15)
+        assert bus.read(2, "hardware_error_status") == 0
+        assert until(lambda: bus.read(2, "hardware_error_status") == 1 << 4, 3.0)
+        assert time.monotonic() - t0 >= 0.15
         with pytest.raises(HardwareError, match="unknown fault event"):
             bus.inject(2, "meltdown")
         with pytest.raises(HardwareError, match="no servo with ID 9"):

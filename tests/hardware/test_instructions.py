@@ -298,3 +298,11 @@ def test_fast_sync_read_needs_recent_firmware(bus, c):
     assert reader.fastSyncRead() == COMM_RX_TIMEOUT
     assert reader.txRxPacket() == COMM_SUCCESS  # plain SYNC_READ still works
     bus.write(2, "firmware_version", 46)
+
+
+def test_broadcast_reboot_clears_every_alert(bus, c, limp):
+    for i in (4, 5):
+        bus.inject(i, "overload")
+        assert c.ph.read1ByteTxRx(c.port, i, 70)[2] & ALERT_BIT
+    assert c.ph.reboot(c.port, BROADCAST_ID)[0] == COMM_SUCCESS  # no reply expected
+    assert [c.ph.read1ByteTxRx(c.port, i, 70) for i in (4, 5)] == [(0, COMM_SUCCESS, 0)] * 2
