@@ -1,0 +1,1 @@
+"""Built-in puppet descriptions (TOML), loadable by name: `load_description("dancer")`."""
