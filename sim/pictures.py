@@ -216,9 +216,14 @@ def animate(
         frames = frames[:MAX_FRAMES]
     fps = rate / stride
     pos = trajectory.positions
-    lo = pos[:, :, [h, v]].min(axis=(0, 1))
-    hi = pos[:, :, [h, v]].max(axis=(0, 1))
+    still = np.ptp(pos, axis=0).max(axis=1) == 0.0  # fixed points (and what never moved)
+    # frame what moves and the landmarks; far anchors (a knee's plane hold) stay outside
+    framed = ~still | np.isin(np.arange(len(trajectory.names)), list(_shown(trajectory).values()))
+    lo = pos[:, framed][:, :, [h, v]].min(axis=(0, 1))
+    hi = pos[:, framed][:, :, [h, v]].max(axis=(0, 1))
     pad = 0.1 * max(float((hi - lo).max()), 0.05)
+    inside = np.all((pos[0][:, [h, v]] >= lo - pad) & (pos[0][:, [h, v]] <= hi + pad), axis=1)
+    links = [(a, b) for a, b in links if (framed[a] or inside[a]) and (framed[b] or inside[b])]
     fig, ax = plt.subplots(figsize=(5, 5), dpi=72)
     ax.set_xlim(lo[0] - pad, hi[0] + pad)
     ax.set_ylim(lo[1] - pad, hi[1] + pad)
@@ -229,7 +234,6 @@ def animate(
     ax.set_title(f"{trajectory.meta.get('model', 'model')}: {title}", fontsize=9)
     (link_lines,) = ax.plot([], [], "-", color="tab:blue", lw=1.2, alpha=0.7)
     (dots,) = ax.plot([], [], "o", color="tab:red", ms=5)
-    still = np.ptp(pos, axis=0).max(axis=1) == 0.0  # fixed points (and what never moved)
     ax.plot(pos[0, still, h], pos[0, still, v], "s", color="0.6", ms=4)
     (extra,) = ax.plot([], [], "-", color="k", lw=2.0)
     clock = ax.text(0.02, 0.96, "", transform=ax.transAxes, fontsize=8, va="top")
