@@ -26,6 +26,7 @@ owns the policy, like python-can's bus base class:
 from __future__ import annotations
 
 import contextlib
+import functools
 import logging
 import math
 import signal
@@ -70,6 +71,27 @@ def fast_read_firmware(model: str) -> int:
 
 def _now() -> float:
     return time.perf_counter()
+
+
+SETUP_MARGIN_S = 0.02  # timeout margin outside the cycle: no budget to keep, so be patient
+
+
+def _patient(method):
+    """Run a setup/stop method with a generous timeout margin (a loaded host is no error)."""
+
+    @functools.wraps(method)
+    def wrapper(self, *args, **kwargs):
+        port = self.port
+        old = getattr(port, "margin_s", None)
+        if old is None:
+            return method(self, *args, **kwargs)
+        port.margin_s = max(old, SETUP_MARGIN_S)
+        try:
+            return method(self, *args, **kwargs)
+        finally:
+            port.margin_s = old
+
+    return wrapper
 
 
 @dataclass
@@ -291,6 +313,7 @@ class ServoBus:
             self.counters["crc_errors"] += 1
 
     # ------------------------------------------------------------------ verify / configure
+    @_patient
     def verify(self) -> None:
         """Check every calibrated servo answers with its model; read firmware; find strays."""
         self._require_open()
@@ -330,6 +353,7 @@ class ServoBus:
             )
         self._verified = True
 
+    @_patient
     def configure(
         self,
         *,
@@ -388,6 +412,7 @@ class ServoBus:
         return self._write(i, name, value, tries=3)
 
     # ------------------------------------------------------------------ torque
+    @_patient
     def set_torque(self, enabled: bool, joints: Sequence[str] | None = None) -> None:
         """Torque on or off for the named joints (all when None), each write confirmed."""
         self._require_open()
@@ -450,6 +475,7 @@ class ServoBus:
         with _sigint_deferred():
             self._stop(hold=hold, raise_errors=True)
 
+    @_patient
     def _arm_watchdog(self, watchdog_s: float) -> None:
         units = math.ceil(watchdog_s / WATCHDOG_UNIT_S - 1e-9)
         if not 1 <= units <= 127:
@@ -464,6 +490,7 @@ class ServoBus:
         self._watchdog_armed = True
         self._watchdog_s = units * WATCHDOG_UNIT_S
 
+    @_patient
     def _stop(self, *, hold: bool, raise_errors: bool) -> None:
         """The stop sequence: torque off (or hold) every calibrated servo, watchdog off."""
         self._reset_port()
@@ -564,6 +591,7 @@ class ServoBus:
             self.counters["hardware_errors"] += 1
             log.warning(faults.describe(self.table.label(i), decoded))
 
+    @_patient
     def hardware_errors(self) -> dict[str, list[str]]:
         """Latched hardware errors by joint name; reads register 70 of every servo now."""
         self._require_open()
@@ -581,6 +609,7 @@ class ServoBus:
     def _named_errors(self) -> dict[str, list[str]]:
         return {self.table.names[i]: list(v) for i, v in self._hw_errors.items() if v}
 
+    @_patient
     def recover(self, joints: Sequence[str]) -> None:
         """REBOOT the named servos, re-configure them, torque on again (explicit only).
 
@@ -796,6 +825,7 @@ class ServoBus:
             telemetry_joint=tele_joint,
         )
 
+    @_patient
     def _check_watchdog(self, gap_s: float) -> list[str]:
         """After a pause longer than the watchdog: which servos stopped and lock goals."""
         out = []

@@ -58,6 +58,9 @@ SUPPORTED_BAUDS = tuple(sorted(set(DYNAMIXEL_BAUDS) | set(SDK_BAUDS)))
 
 USB_SERIAL_SYSFS = Path("/sys/bus/usb-serial/devices")
 DEFAULT_MARGIN_S = 0.003  # host scheduling + servo processing, on top of the wire time
+# Polling window around a reply's due time: a sleeping reader pays the scheduler's wake-up
+# latency (large on a loaded machine); polling briefly when the bytes are due avoids it.
+DEFAULT_SPIN_S = 0.0003
 
 
 class TimedPortHandler(PortHandler):
@@ -70,8 +73,11 @@ class TimedPortHandler(PortHandler):
         latency_s: float = 0.0,
         margin_s: float = DEFAULT_MARGIN_S,
         return_delay_s: float = 500e-6,
+        spin_s: float = DEFAULT_SPIN_S,
     ) -> None:
         super().__init__(port_name)
+        self.spin_s = spin_s  # poll this long either side of a reply's due time
+        self._spin_from = self._spin_until = 0.0
         self.latency_s = latency_s  # USB adapter latency timer (0 for a pty or native UART)
         self.margin_s = margin_s
         self.return_delay_s = return_delay_s  # factory default until configure sets 0
@@ -101,10 +107,14 @@ class TimedPortHandler(PortHandler):
     def setPacketTimeout(self, packet_length: int) -> None:
         self.packet_start_time = self.getCurrentTime()
         self.packet_timeout = self.timeout_s(packet_length) * 1e3
+        # when the reply should be complete on the wire: sleep until just before, then poll
+        self._spin_from = self.packet_timeout - (self.margin_s + self.spin_s) * 1e3
+        self._spin_until = self._spin_from + 2 * self.spin_s * 1e3
 
     def setPacketTimeoutMillis(self, msec: float) -> None:
         self.packet_start_time = self.getCurrentTime()
         self.packet_timeout = msec
+        self._spin_from = self._spin_until = msec  # (broadcast ping) never poll
 
     def isPacketTimeout(self) -> bool:
         if self.getCurrentTime() - self.packet_start_time > self.packet_timeout:
@@ -181,9 +191,14 @@ class TimedPortHandler(PortHandler):
         data = self._read_now(length)
         if data or self._fd is None or self.packet_timeout <= 0:
             return data
-        remaining_ms = self.packet_timeout - (self.getCurrentTime() - self.packet_start_time)
+        elapsed = self.getCurrentTime() - self.packet_start_time
+        if self._spin_from <= elapsed < self._spin_until:
+            return data  # the reply is due now: the SDK's loop polls again at once
+        remaining_ms = self.packet_timeout - elapsed
+        if elapsed < self._spin_from:
+            remaining_ms = min(remaining_ms, self._spin_from - elapsed)
         if remaining_ms > 0:
-            # Wake on the first byte, or when the packet timeout is due: no busy spin.
+            # Sleep until the first byte, the time the reply is due, or the timeout.
             select.select([self._fd], [], [], min(remaining_ms, 50.0) / 1e3)
             data = self._read_now(length)
         return data
