@@ -14,7 +14,7 @@ import tomli_w
 from puppet.commands.simulate import parse_sets
 from sim.errors import ModelError
 from sim.verbs import REGISTRY
-from sim.verbs.base import Verb
+from sim.verbs.base import Param, Verb
 
 NAME = "verbs"
 HELP = "list the built-in dance verbs, show one's parameters, or print it as a model file"
@@ -83,7 +83,10 @@ def describe(verb: Verb) -> str:
     width = max(len(p.name) for p in params)
     unit_width = max(len(p.unit) for p in params)
     for p in params:
-        lines.append(f"  {p.name:<{width}}  {p.unit:<{unit_width}}  {p.default:<8g}  {p.meaning}")
+        lines.append(
+            f"  {p.name:<{width}}  {p.unit:<{unit_width}}  {p.default:<8g}  {p.meaning}"
+            + _bounds(p)
+        )
         if p.choices:
             lines.append(
                 f"  {'':<{width}}  {'':<{unit_width}}  {'':<8}  codes: {p.describe_choices()}"
@@ -94,6 +97,17 @@ def describe(verb: Verb) -> str:
         "free|soft/bound|stressed set flow (docs/verbs.md)"
     )
     return "\n".join(lines)
+
+
+def _bounds(p: Param) -> str:
+    parts = []
+    if p.above is not None:
+        parts.append(f"> {p.above:g}")
+    if p.at_least is not None:
+        parts.append(f">= {p.at_least:g}")
+    if p.at_most is not None:
+        parts.append(f"<= {p.at_most:g}")
+    return f" [{', '.join(parts)}]" if parts else ""
 
 
 def show(verb: Verb, doc: dict) -> str:
