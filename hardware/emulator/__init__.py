@@ -5,8 +5,11 @@ hardware; this package is what sits at the other end of the pty.
 
 - `EmulatedBus` (bus.py): context manager starting the emulator process; backdoor methods.
 - `ServoSpec`, `parse_servos`, `FaultSpec`, `parse_faults` (specs.py): what to emulate.
-- `BusServer` (server.py): the process's loop, instruction handling, timing and faults.
+- `BusServer` (server.py): the process's loop: pty, line speed, wire timing, faults, trace,
+  control channel.
+- `ServoChain` (chain.py): which servo hears a packet and what it answers (no I/O).
 - `Servo` (servo.py): one servo's control table memory, access rules and motion model.
+- motion.py: the trapezoidal profile in closed form; trace.py: the sniffer log.
 """
 
 from hardware.emulator.bus import EmulatedBus, live_emulators

@@ -32,11 +32,7 @@ stuffs its instruction packets (txPacket ignores the list addStuffing returns wh
 packet grows), so an unstuffed FF FF FD inside the params is accepted, as a length-framed
 servo parser would; correctly stuffed packets are unstuffed. Status replies are stuffed.
 
-Replies and the Status Return Level: PING is always answered; READ and the sync/bulk reads
-when SRL >= 1; everything else when SRL = 2. Broadcast (0xFE) gets no reply except PING
-and the reads. ACTION is never answered (the SDK does not read a reply to it). A READ
-that fails (Access Error) still carries zeros of the requested length, because the SDK
-indexes the data it asked for without checking.
+Which servo hears what and what it answers: see chain.py.
 """
 
 from __future__ import annotations
@@ -54,37 +50,20 @@ import struct
 import termios
 import time
 import tty
-from collections import Counter, deque
+from collections import Counter
 from collections.abc import Iterable
 
-from hardware.control_table import load_table
+from hardware.emulator.chain import ServoChain
 from hardware.emulator.servo import Servo
 from hardware.emulator.specs import FaultSpec, ServoSpec, parse_faults
 from hardware.emulator.trace import TraceWriter
 from hardware.errors import HardwareError
-from hardware.protocol import (
-    BROADCAST_ID,
-    ErrorNumber,
-    Instruction,
-    Packet,
-    build_fast_status,
-    build_status,
-    decode,
-)
+from hardware.protocol import Instruction, Packet, decode
 
 TICK_S = 0.005
 SPIN_S = 0.0003  # busy-wait the last stretch before a timed reply (select is too coarse)
-HISTORY_MAX = 20_000  # values kept per (servo, register): minutes of a 100 Hz stream
 TCGETS2 = 0x802C542A  # Linux <asm-generic/ioctls.h>, struct termios2 is 44 bytes
 _TERMIOS2 = struct.Struct("36xII")
-
-I = Instruction  # noqa: E741 - reads like the e-Manual: I.PING, I.READ
-_READS = {I.READ, I.SYNC_READ, I.FAST_SYNC_READ, I.BULK_READ, I.FAST_BULK_READ}
-_U16 = struct.Struct("<H")
-
-
-def _u16(data: bytes, off: int) -> int:
-    return data[off] | (data[off + 1] << 8)
 
 
 def line_speed(fd: int) -> int:
@@ -118,20 +97,7 @@ class BusServer:
         self.gap_s = gap_s if gap_s is not None else (0.0015 if wire_time else 0.02)
         self.faults = parse_faults(faults)
         self.rng = random.Random(seed)
-        self.history: dict[tuple[int, str], deque] = {}
-        self.servos: list[Servo] = []
-        for spec in servos:
-            table = load_table(spec.model)
-            regs = dict(spec.registers)
-            if "baud_rate" not in regs:
-                if baud not in table.info.baud_rates:
-                    raise HardwareError(
-                        f"servo {spec.id} ({spec.model}) cannot run at {baud} bps; "
-                        f"choose one of {table.info.baud_rates}"
-                    )
-                regs["baud_rate"] = table.info.baud_rates.index(baud)
-            self.servos.append(Servo(spec.model, spec.id, regs, self.t0, self._on_write))
-        self._index: dict[int, dict[int, list[Servo]]] | None = None
+        self.chain = ServoChain(servos, baud, self.t0)
         self.master, self.slave = os.openpty()
         tty.setraw(self.slave)
         attrs = termios.tcgetattr(self.slave)
@@ -147,6 +113,7 @@ class BusServer:
                 os.unlink(link)
             os.symlink(self.port, link)
         self.trace = TraceWriter(trace, self.t0) if trace else None
+        self.chain.trace = self.trace
         self.buf = b""
         self.last_rx = 0.0
         self.bus_free = 0.0
@@ -159,32 +126,9 @@ class BusServer:
         self.per_instruction: Counter = Counter()
         self.running = True
 
-    # --- bookkeeping ----------------------------------------------------------------------
-    def _on_write(self, servo: Servo, name: str, value: int, now: float) -> None:
-        key = (servo.id, name)
-        hist = self.history.get(key)
-        if hist is None:
-            hist = self.history[key] = deque(maxlen=HISTORY_MAX)
-        hist.append((now, value))
-        if name in ("id", "baud_rate"):
-            self._index = None
-
-    def index(self) -> dict[int, dict[int, list[Servo]]]:
-        """line baud -> ID -> servos answering there (rebuilt when an ID or baud changes)."""
-        if self._index is None:
-            idx: dict[int, dict[int, list[Servo]]] = {}
-            for s in self.servos:
-                if s.online and s.baud:
-                    idx.setdefault(s.baud, {}).setdefault(s.id, []).append(s)
-            self._index = idx
-        return self._index
-
-    def find(self, servo_id: int) -> Servo:
-        for s in self.servos:
-            if s.id == servo_id:
-                return s
-        ids = ", ".join(str(s.id) for s in self.servos)
-        raise HardwareError(f"no servo with ID {servo_id} on the emulated bus (IDs: {ids})")
+    @property
+    def servos(self) -> list[Servo]:
+        return self.chain.servos
 
     # --- bytes in ---------------------------------------------------------------------------
     def feed(self, data: bytes, now: float) -> None:
@@ -213,7 +157,7 @@ class BusServer:
 
     def handle(self, pkt: Packet, crc_ok: bool, raw: bytes, now: float, baud: int) -> None:
         inst = pkt.instruction
-        if inst == I.STATUS:
+        if inst == Instruction.STATUS:
             return
         self.counters["received"] += 1
         if self.faults.drop and self.rng.random() < self.faults.drop:
@@ -222,200 +166,25 @@ class BusServer:
                 self.trace.packet(now, "rx", pkt, raw, "dropped (fault)")
             return
         try:
-            name = I(inst).name
+            name = Instruction(inst).name
         except ValueError:
             name = f"0x{inst:02X}"
         self.per_instruction[name] += 1
         if self.trace:
             self.trace.packet(now, "rx", pkt, raw, "" if crc_ok else "CRC error")
-        group = self.index().get(baud, {})
         if self.wire_time:
             byte_s = 10.0 / baud if baud else 0.0
             rx_end = max(now, self.bus_free) + len(raw) * byte_s
             self.bus_free = rx_end  # the line is busy with this instruction, reply or not
         else:
             rx_end = now
-        if not crc_ok:
-            self.counters["crc_errors"] += 1
-            replies = [
-                (s, build_status(s.id, ErrorNumber.CRC | s.error_byte))
-                for s in group.get(pkt.id, ())
-                if s.status_return_level == 2 or (s.status_return_level == 1 and inst in _READS)
-            ]
-            self.send(replies, rx_end, baud, now)
-            return
-        if pkt.id == BROADCAST_ID:
-            replies = self._broadcast(pkt, group, now)
+        if crc_ok:
+            replies = self.chain.dispatch(pkt, baud, now)
         else:
-            replies = []
-            for servo in group.get(pkt.id, ()):
-                servo.heard(now)
-                servo.advance(now)
-                reply = self._unicast(servo, pkt, now)
-                if reply is not None:
-                    replies.append((servo, reply))
+            self.counters["crc_errors"] += 1
+            replies = self.chain.crc_error_replies(pkt, baud)
         if replies:
             self.send(replies, rx_end, baud, now)
-
-    # --- instructions -------------------------------------------------------------------------
-    def _status(
-        self,
-        servo: Servo,
-        error: int,
-        data: bytes,
-        inst: int,
-        before: tuple[int, int] | None = None,
-    ) -> bytes | None:
-        """The reply, under the ID and Status Return Level the servo had before (``before``)
-        the instruction: a write to ID 7 or 68 is answered the old way."""
-        sid, srl = before if before is not None else (servo.id, servo.status_return_level)
-        if inst == I.PING or srl == 2 or (srl == 1 and inst in _READS):
-            return build_status(sid, error | servo.error_byte, data)
-        return None
-
-    def _unicast(self, servo: Servo, pkt: Packet, now: float) -> bytes | None:
-        inst, p = pkt.instruction, pkt.params
-        if inst == I.PING:
-            info = servo.info
-            return build_status(
-                servo.id,
-                servo.error_byte,
-                _U16.pack(info.model_number) + bytes((servo.mem[servo.a_firmware],)),
-            )
-        if inst == I.READ:
-            if len(p) != 4:
-                return self._status(servo, ErrorNumber.DATA_LENGTH, b"", inst)
-            length = _u16(p, 2)
-            error, data = servo.read_wire(_u16(p, 0), length)
-            return self._status(servo, error, data, inst)
-        if inst in (I.WRITE, I.REG_WRITE):
-            if len(p) < 3:
-                return self._status(servo, ErrorNumber.DATA_LENGTH, b"", inst)
-            addr, data = _u16(p, 0), p[2:]
-            before = (servo.id, servo.status_return_level)
-            if inst == I.WRITE:
-                error = servo.write_wire(addr, data, now)
-            else:
-                error, _ = servo.check_write(addr, data)
-                if not error:
-                    servo.registered = (addr, data)
-                    servo.mem[servo.a_registered] = 1
-            return self._status(servo, error, b"", inst, before)
-        if inst == I.ACTION:
-            self._action(servo, now)
-            return None
-        if inst == I.REBOOT:
-            reply = self._status(servo, 0, b"", inst)
-            servo.reboot(now)
-            return reply
-        if inst == I.FACTORY_RESET:
-            option = p[0] if p else 0xFF
-            if option not in (0x01, 0x02, 0xFF):
-                return self._status(servo, ErrorNumber.DATA_RANGE, b"", inst)
-            reply = self._status(servo, 0, b"", inst)
-            servo.factory_reset(option, now)
-            self._index = None
-            return reply
-        if inst == I.CLEAR:
-            if p[:5] != b"\x01\x44\x58\x4c\x22":
-                return self._status(servo, ErrorNumber.DATA_RANGE, b"", inst)
-            if servo.torque and abs(servo.velocity) > 0:
-                return self._status(servo, ErrorNumber.RESULT_FAIL, b"", inst)
-            servo.clear_multi_turn(now)
-            return self._status(servo, 0, b"", inst)
-        # Unknown, or a broadcast-only instruction sent to one ID.
-        return self._status(servo, ErrorNumber.INSTRUCTION, b"", inst)
-
-    def _action(self, servo: Servo, now: float) -> None:
-        if servo.registered is not None:
-            addr, data = servo.registered
-            servo.registered = None
-            servo.mem[servo.a_registered] = 0
-            servo.write_wire(addr, data, now)
-
-    def _broadcast(
-        self, pkt: Packet, group: dict[int, list[Servo]], now: float
-    ) -> list[tuple[Servo, bytes]]:
-        inst, p = pkt.instruction, pkt.params
-        replies: list[tuple[Servo, bytes]] = []
-        if inst == I.SYNC_WRITE:
-            if len(p) < 4:
-                return replies
-            addr, n = _u16(p, 0), _u16(p, 2)
-            step = n + 1
-            get = group.get
-            for off in range(4, len(p) - n, step):
-                for servo in get(p[off], ()):
-                    servo.watchdog_heard = now
-                    servo.write_wire(addr, p[off + 1 : off + step], now)
-            return replies
-        if inst in (I.SYNC_READ, I.FAST_SYNC_READ):
-            if len(p) < 4:
-                return replies
-            addr, n = _u16(p, 0), _u16(p, 2)
-            targets = [(sid, addr, n) for sid in p[4:]]
-            return self._reads(targets, group, now, fast=inst == I.FAST_SYNC_READ)
-        if inst in (I.BULK_READ, I.FAST_BULK_READ):
-            targets = [
-                (p[off], _u16(p, off + 1), _u16(p, off + 3)) for off in range(0, len(p) - 4, 5)
-            ]
-            return self._reads(targets, group, now, fast=inst == I.FAST_BULK_READ)
-        if inst == I.BULK_WRITE:
-            off = 0
-            while off + 5 <= len(p):
-                sid, addr, n = p[off], _u16(p, off + 1), _u16(p, off + 3)
-                for servo in group.get(sid, ()):
-                    servo.heard(now)
-                    servo.write_wire(addr, p[off + 5 : off + 5 + n], now)
-                off += 5 + n
-            return replies
-        everyone = [s for servos in group.values() for s in servos]
-        for servo in everyone:
-            servo.heard(now)
-            servo.advance(now)
-        if inst == I.PING:
-            for servo in sorted(everyone, key=lambda s: s.id):
-                reply = self._unicast(servo, pkt, now)
-                if reply is not None:
-                    replies.append((servo, reply))
-        elif inst in (I.WRITE, I.REG_WRITE, I.REBOOT, I.FACTORY_RESET, I.CLEAR):
-            for servo in everyone:
-                self._unicast(servo, pkt, now)
-        elif inst == I.ACTION:
-            for servo in everyone:
-                self._action(servo, now)
-        return replies
-
-    def _reads(
-        self,
-        targets: list[tuple[int, int, int]],
-        group: dict[int, list[Servo]],
-        now: float,
-        fast: bool,
-    ) -> list[tuple[Servo, bytes]]:
-        replies: list[tuple[Servo, bytes]] = []
-        segments: list[tuple[int, int, bytes]] = []
-        first: Servo | None = None
-        for sid, addr, n in targets:
-            for servo in group.get(sid, ()):
-                servo.heard(now)
-                servo.advance(now)
-                if servo.status_return_level == 0:
-                    continue
-                if fast and servo.mem[servo.a_firmware] < servo.info.fast_read_min_firmware:
-                    continue  # too old for the fast reads: it stays silent
-                error, data = servo.read_wire(addr, n)
-                if fast:
-                    segments.append((error | servo.error_byte, servo.id, data))
-                    first = first or servo
-                else:
-                    replies.append((servo, build_status(servo.id, error | servo.error_byte, data)))
-        if fast and segments:
-            replies.append((first, build_fast_status(segments)))  # type: ignore[arg-type]
-            if self.trace:
-                parts = ", ".join(f"{i}: err={e} data={d.hex(' ')}" for e, i, d in segments)
-                self.trace.event(now, f"fast reply segments {parts}")
-        return replies
 
     # --- bytes out ------------------------------------------------------------------------------
     def send(
@@ -481,11 +250,10 @@ class BusServer:
         while self.events and self.events[0][0] <= now:
             _, sid, event = self.events.pop(0)
             self.apply_event(sid, event, now)
-        for servo in self.servos:
-            servo.advance(now)
+        self.chain.tick(now)
 
     def apply_event(self, servo_id: int, event: str, now: float) -> None:
-        servo = self.find(servo_id)
+        servo = self.chain.find(servo_id)
         if self.trace:
             self.trace.event(now, f"servo {servo_id}: {event}")
         self.counters[f"event_{event}"] += 1
@@ -498,7 +266,7 @@ class BusServer:
             servo.reboot(now)
         else:
             servo.inject(event, now)
-        self._index = None
+        self.chain.invalidate()
 
     # --- control channel ------------------------------------------------------------------
     def control(self, request: dict) -> object:
@@ -522,14 +290,14 @@ class BusServer:
         if op == "stop":
             self.running = False
             return None
-        servo = self.find(int(args[0]))
+        servo = self.chain.find(int(args[0]))
         servo.refresh(now)
         if op == "read":
             servo.register(args[1])
             return servo.get(args[1])
         if op == "write":
             servo.poke(args[1], int(args[2]), now)
-            self._index = None
+            self.chain.invalidate()
             return None
         if op == "state":
             return servo.state()
@@ -550,7 +318,7 @@ class BusServer:
                 self.events.sort()
             return None
         if op == "history":
-            return [list(x) for x in self.history.get((servo.id, args[1]), ())]
+            return [list(x) for x in self.chain.history.get((servo.id, args[1]), ())]
         raise HardwareError(f"unknown control operation {op!r}")
 
     @staticmethod
