@@ -478,7 +478,11 @@ def build_turn(v: dict[str, float]) -> dict[str, Any]:
         lam = tempo.per_mass_eigenvalue(w, DT, beta * lam)
     # the torsion softens with its amplitude (second-order length changes of the links):
     # the measured backbone of this model is a period longer by 0.2 (twist / lead)^2
-    scale = lam / lam1 * (1.0 + TURN_SOFTENING * (twist / v["lead"]) ** 2) ** 2
+    # (damped, the amplitude decays: use its mean square over the first two cycles)
+    decay = 16.0 * math.pi * zeta
+    mean_square = (1.0 - math.exp(-decay)) / decay if decay > 0 else 1.0
+    softening = TURN_SOFTENING * mean_square * (twist / v["lead"]) ** 2
+    scale = lam / lam1 * (1.0 + softening) ** 2
     links = []
     for a, b, rel in base:
         k = rel * scale

@@ -185,3 +185,15 @@ def test_turn_period_follows_the_tempo(run, measure, heavy):
     traj = run("turn", 5.0, 1000.0, {"heavy_side": heavy}, tempo=100.0)
     yaw = hip_yaw(traj.position("hip_l"), traj.position("hip_r"))
     assert measure.period(traj.t, yaw, 0.0) == pytest.approx(1.2, rel=0.01)
+
+
+def test_damped_verbs_keep_the_tempo(run, measure):
+    """With damping the stiffness comes from the damped discrete relation."""
+    sway = run("sway", 5.0, 1000.0, {"damping": 20.0}, tempo=100.0)
+    y = sway.position("basin")[:, 1]
+    assert np.abs(y[-500:]).max() < 0.01 * np.abs(y[:500]).max()  # it really is damped
+    assert measure.period(sway.t, y, 0.0) == pytest.approx(1.2, rel=0.01)
+    turn = run("turn", 5.0, 1000.0, {"damping_ratio": 0.1}, tempo=100.0)
+    yaw = hip_yaw(turn.position("hip_l"), turn.position("hip_r"))
+    assert np.abs(yaw[-500:]).max() < 0.2 * np.abs(yaw[:500]).max()
+    assert measure.period(turn.t, yaw, 0.0) == pytest.approx(1.2, rel=0.01)
