@@ -4,9 +4,11 @@ a dance take replays within one tick; a particle trajectory replays through the 
 from __future__ import annotations
 
 import json
+import os
 from pathlib import Path
 
 import numpy as np
+import pytest
 
 from puppet.cli import main
 from puppet.runtime.take import read_take
@@ -60,56 +62,45 @@ def test_teach_records_scripted_hand_moves_and_replays_them(
     assert np.abs(history - table.to_ticks(take.goal[-1])).min(axis=0).max() <= 1
 
 
-def test_replaying_a_dance_reproduces_its_goals_within_one_tick(rt, emulator, table, tmp_path):
-    first = tmp_path / "dance.csv"
-    assert (
-        main(
-            [
-                "dance",
-                rt.DANCE,
-                "--port",
-                emulator.port,
-                "--duration",
-                "1.2",
-                "--record",
-                str(first),
-                *rt.FAST_RAMPS,
-            ]
-        )
-        == 0
-    )
+@pytest.fixture(scope="module")
+def dance_take(calibrated, tmp_path_factory) -> Path:
+    """One short recorded dance shared by the replay tests (on its own emulated bus)."""
+    from hardware.emulator import EmulatedBus
+    from puppet.calibration import emulator_servos
+
+    path = tmp_path_factory.mktemp("dance") / "dance.csv"
+    with EmulatedBus(emulator_servos(calibrated[2]), wire_time=True) as emu:
+        argv = ["dance", os.environ.get("PUPPET_TEST_DANCE", "salsa"), "--port", emu.port]
+        argv += ["--duration", "0.8", "--ramp-speed", "3", "--record", str(path)]
+        assert main(argv) == 0
+    return path
+
+
+def test_replaying_a_dance_reproduces_its_goals_within_one_tick(
+    rt, emulator, table, tmp_path, dance_take
+):
     second = tmp_path / "again.csv"
-    stats = tmp_path / "s.json"
-    code = main(
-        [
-            "replay",
-            *rt.FAST_RAMPS,
-            str(first),
-            "--port",
-            emulator.port,
-            "--record",
-            str(second),
-            "--stats",
-            str(stats),
-        ]
-    )
-    assert code == 0
-    a, b = read_take(first), read_take(second)
+    argv = ["replay", str(dance_take), "--port", emulator.port, "--record", str(second)]
+    assert main([*argv, *rt.FAST_RAMPS]) == 0
+    a, b = read_take(dance_take), read_take(second)
     # Resampled at the loop rate: row k of the replay is time k / rate of the take.
     expected = _resampled(a, b.t)
     assert np.abs(table.to_ticks(b.goal) - table.to_ticks(expected)).max() <= 1
     assert b.meta["source"]["kind"] == "take"
+    # What the servos received is the replayed take, tick for tick.
+    history = rt.goal_history(emulator, table)
+    assert any(
+        np.array_equal(history[k : k + b.frames], table.to_ticks(b.goal))
+        for k in range(len(history) - b.frames + 1)
+    )
 
 
-def test_replay_speed_and_loop(rt, emulator, table, tmp_path) -> None:
-    first = tmp_path / "dance.csv"
-    argv = ["dance", rt.DANCE, "--port", emulator.port, "--duration", "0.5", *rt.FAST_RAMPS]
-    assert main([*argv, "--record", str(first)]) == 0
+def test_replay_speed_and_loop(rt, emulator, table, tmp_path, dance_take) -> None:
     out = tmp_path / "slow.csv"
     stats = tmp_path / "s.json"
-    argv = ["replay", str(first), "--port", emulator.port, "--speed", "0.75", "--loop", "2"]
+    argv = ["replay", str(dance_take), "--port", emulator.port, "--speed", "0.75", "--loop", "2"]
     assert main([*argv, "--record", str(out), "--stats", str(stats), *rt.FAST_RAMPS]) == 0
-    a, b = read_take(first), read_take(out)
+    a, b = read_take(dance_take), read_take(out)
     once = int(np.floor((a.t[-1] - a.t[0]) / 0.75 * 100 + 1e-9)) + 1
     assert b.frames >= 2 * once - json.loads(stats.read_text())["overruns"]
     expected = table.to_ticks(_resampled(a, 0.75 * b.t[: once - 5]))
