@@ -172,3 +172,24 @@ def test_any_parameter_value_builds_or_is_refused_in_one_line():
                 except ModelError as exc:
                     message = str(exc)
                     assert "\n" not in message and message.startswith(("verb:", "[")), message
+
+
+def test_shown_file_offers_no_dead_knobs(tmp_path, capsys):
+    """A saved verb has no [params] that would move nothing; a figure's parts stay tunable."""
+    assert main(["verbs", "sway", "--show"]) == 0
+    text = capsys.readouterr().out
+    assert "params" not in tomllib.loads(text)
+    assert "bpm = 120" in text  # recorded in the header instead
+    path = tmp_path / "sway.toml"
+    path.write_text(text)
+    assert main(["simulate", str(path), "--duration", "0.1", "--set", "bpm=90"]) == 2
+    assert "unknown parameter 'bpm'" in capsys.readouterr().err
+    assert main(["verbs", "salsa", "--show"]) == 0
+    path = tmp_path / "salsa.toml"
+    path.write_text(capsys.readouterr().out)
+    args = ["simulate", str(path), "--duration", "0.5", "--rate", "100"]
+    assert main([*args, "--out", str(tmp_path / "a.npz")]) == 0
+    assert main([*args, "--set", "sway.amplitude=0.03", "--out", str(tmp_path / "b.npz")]) == 0
+    a, b = Trajectory.load(tmp_path / "a.npz"), Trajectory.load(tmp_path / "b.npz")
+    basin = a.index("sway.basin")
+    assert np.ptp(b.positions[:, basin, 1]) < 0.7 * np.ptp(a.positions[:, basin, 1])
