@@ -32,6 +32,9 @@ class Segment(NamedTuple):
         return self.p0 + self.v0 * dt + 0.5 * self.a * dt * dt, self.v0 + self.a * dt
 
 
+_segment = tuple.__new__  # builds a Segment without NamedTuple's argument handling (hot path)
+
+
 def _advance(p: float, v: float, a: float, dur: float) -> tuple[float, float]:
     return p + v * dur + 0.5 * a * dur * dur, v + a * dur
 
@@ -78,11 +81,18 @@ def plan(t0: float, p0: float, v0: float, target: float, vmax: float, amax: floa
         d2 = max(0.0, dist - d1 - d3)
         t2 = d2 / vpeak if vpeak > 0 else 0.0
         v = s * u
-        for a, dur in ((s * amax, t1), (0.0, t2), (-s * amax, t3)):
-            if dur > 0:
-                segments.append(Segment(t, p, v, a, dur))
-                p, v = _advance(p, v, a, dur)
-                t += dur
+        a1 = s * amax
+        if t1 > 0:  # accelerate
+            segments.append(_segment(Segment, (t, p, v, a1, t1)))
+            p += v * t1 + 0.5 * a1 * t1 * t1
+            v += a1 * t1
+            t += t1
+        if t2 > 0:  # cruise
+            segments.append(_segment(Segment, (t, p, v, 0.0, t2)))
+            p += v * t2
+            t += t2
+        if t3 > 0:  # brake to rest at the target
+            segments.append(_segment(Segment, (t, p, v, -a1, t3)))
         return segments
     return segments
 

@@ -272,8 +272,9 @@ class Servo:
             name = reg.name
             if tripped and name in GOAL_REGISTERS:
                 return ErrorNumber.DATA_RANGE, ()
-            low, high = reg.low, reg.high
-            if reg.mode_range or low.__class__ is str or high.__class__ is str:
+            bounds = reg.mode_range.get(mode) if reg.mode_range else None
+            low, high = bounds if bounds is not None else (reg.low, reg.high)
+            if low.__class__ is str or high.__class__ is str:  # bounds name other registers
                 low, high = self.table.limits(reg, self.get, mode)
             if not low <= value <= high:  # type: ignore[operator]
                 return ErrorNumber.DATA_RANGE, ()
@@ -376,10 +377,8 @@ class Servo:
         p, v, _ = self.profile.at(now)
         vmax, amax, kind = self._limits_vmax_amax(target - p)
         segments = plan(now, p, v, target, vmax, amax)
-        if kind == 3 and segments:
-            peak = max(abs(s.at(s.t0 + s.duration)[1]) for s in segments)
-            if peak < vmax * 0.999:
-                kind = 2  # triangular: never reached Profile Velocity
+        if kind == 3 and segments and all(seg[3] for seg in segments):
+            kind = 2  # triangular: no cruise segment, Profile Velocity never reached
         self.profile = Profile(segments, target, kind)
 
     # --- time ---------------------------------------------------------------------------
