@@ -1,6 +1,6 @@
 """A streaming host for the signal tests: run as a separate process, killed or interrupted.
 
-    python stream_host.py PORT IDS WATCHDOG_S
+    python stream_host.py PORT IDS WATCHDOG_S [PAUSE_S]
 Prints "streaming" once torque is on and cycles are flowing, then streams a slow sine until
 a signal ends it. On Ctrl+C (SIGINT) the torque context turns torque off, and it prints
 "stopped".
@@ -21,6 +21,7 @@ def main() -> int:
         [int(i) for i in sys.argv[2].split(",")],
         float(sys.argv[3]),
     )
+    pause_s = float(sys.argv[4]) if len(sys.argv) > 4 else 0.01  # 0: back to back
     joints = [
         JointServo(f"j{i}", i, "XL330-M288", 2048, 1, -1.2, 1.2, max_speed_rad_s=8.0) for i in ids
     ]
@@ -37,7 +38,8 @@ def main() -> int:
                     k += 1
                     if k == 20:
                         print("streaming", flush=True)
-                    time.sleep(0.01)
+                    if pause_s:
+                        time.sleep(pause_s)
         except KeyboardInterrupt:
             print("stopped", flush=True)
             return 130

@@ -67,10 +67,10 @@ def test_torque_on_needs_configure(kit):
         assert emu.read(1, "torque_enable") == 0
 
 
-def start_host(port: str, ids, watchdog_s: float) -> subprocess.Popen:
+def start_host(port: str, ids, watchdog_s: float, pause_s: float = 0.01) -> subprocess.Popen:
     env = dict(os.environ, PYTHONPATH=str(ROOT))
     proc = subprocess.Popen(
-        [sys.executable, str(HOST), port, ",".join(map(str, ids)), str(watchdog_s)],
+        [sys.executable, str(HOST), port, ",".join(map(str, ids)), str(watchdog_s), str(pause_s)],
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
         text=True,
@@ -83,11 +83,12 @@ def start_host(port: str, ids, watchdog_s: float) -> subprocess.Popen:
     return proc
 
 
-def test_torque_off_after_sigint(kit):
+@pytest.mark.parametrize("pause_s", [0.01, 0.0])  # 0: the signal lands mid-transaction
+def test_torque_off_after_sigint(kit, pause_s):
     joints = kit.make_joints(range(1, 5))
     ids = [j.servo_id for j in joints]
     with kit.emulated(kit.specs_for(joints)) as emu:
-        proc = start_host(emu.port, ids, watchdog_s=0.5)
+        proc = start_host(emu.port, ids, watchdog_s=0.5, pause_s=pause_s)
         assert torques(emu, ids) == [1, 1, 1, 1]
         proc.send_signal(signal.SIGINT)
         out, err = proc.communicate(timeout=20)
