@@ -318,7 +318,7 @@ def build_develop(v: dict[str, float]) -> dict[str, Any]:
     sim2 = (w / tempo.omega(DEVELOP_REFERENCE_BPM, DEVELOP.beats)) ** 2
     k_fore *= q.inner_stiffness_factor(v) * mf * sim2
     k_hand *= q.inner_stiffness_factor(v) * mf * sim2
-    z_chain *= q.inner_damping_factor(v) * mf * math.sqrt(sim2)
+    z_chain *= v["chain_damping"] * q.inner_damping_factor(v) * mf * math.sqrt(sim2)
     z_pull = v["pull_damping"] * q.motor_damping_factor(v)
     k_ua = v["upper_arm_stiffness"] * mf * sim2
     # The pull drags the elbow and, through the chain, the hand and finger; the elbow also
@@ -371,6 +371,13 @@ DEVELOP = Verb(
             at_most=1.5,
         ),
         Param("upper_arm_stiffness", "N/m", "shoulder-elbow link", 5000.0, above=0.0),
+        Param(
+            "chain_damping",
+            "1",
+            "damping of forearm and hand links, times the style's own (0: none)",
+            1.0,
+            at_least=0.0,
+        ),
         Param(
             "pull_damping",
             "N s/m",

@@ -43,6 +43,9 @@ def build_salsa(v: dict[str, float]) -> dict[str, Any]:
                     "depth": v["depth"],
                     "hip_width": v["hip_width"],
                     "guide_stiffness": 0.0,
+                    # a well-damped fold keeps the legs following the basin instead of
+                    # ringing on their own (which drains the sway)
+                    "damping_ratio": 0.6,
                     **efforts,
                 },
             }
@@ -51,7 +54,14 @@ def build_salsa(v: dict[str, float]) -> dict[str, Any]:
         {
             "verb": "develop",
             "prefix": prefix,
-            "set": {"side": side, "bpm": v["arm_bpm"], "style": 0, **efforts},
+            # a lightly damped chain: the arms keep developing through a long dance
+            "set": {
+                "side": side,
+                "bpm": v["arm_bpm"],
+                "style": 0,
+                "chain_damping": 0.3,
+                **efforts,
+            },
         }
         for prefix, side in (("arm_l", 1), ("arm_r", -1))
     ]
