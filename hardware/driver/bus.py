@@ -218,6 +218,12 @@ class ServoBus:
         self._flip = False
         self._plain_next = False  # after a blind fast-read failure: one plain read
 
+    @property
+    def cycle_wire(self) -> wire.CycleWire:
+        """The computed wire time of one cycle for this chain (the loop's ceiling)."""
+        delay = getattr(self.port, "return_delay_s", 0.0) if self._configured else 500e-6
+        return wire.cycle_wire(len(self.table), self.baud, fast=self.fast, return_delay_s=delay)
+
     # ------------------------------------------------------------------ open / close
     def open(self) -> ServoBus:
         if self.port is None:

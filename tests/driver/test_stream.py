@@ -80,3 +80,11 @@ def test_fast_read_can_be_refused_by_option(kit):
     good = [r for r in results if r.read_ok]  # most, even on a loaded machine
     assert len(good) >= 10
     np.testing.assert_allclose(good[-1].present_rad, 0.0, atol=0.05)
+
+
+def test_cycle_wire_is_the_ceiling_of_this_chain(kit):
+    joints = kit.make_joints(range(1, 13))
+    with kit.emulated(kit.specs_for(joints)) as emu, kit.streaming(emu.port, joints) as bus:
+        c = bus.cycle_wire
+    assert (c.n, c.baud, c.fast, c.return_delay_s) == (12, 1_000_000, True, 0.0)
+    assert round(c.ceiling_hz) == 490  # the reference table's figure for 12 servos at 1 Mbps
