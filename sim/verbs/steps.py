@@ -80,6 +80,7 @@ FOOT_STEP = Verb(
 # ----------------------------------------------------------------------------- walk
 
 GAITS = {0: "symmetric", 1: "asymmetric", 2: "composed", 3: "running"}
+COMPOSED_SECOND_SPEED = 0.5  # the composed walk's second speed, over the first
 
 
 def walk_layout(v: dict[str, float], gait: int) -> dict[str, float]:
@@ -99,7 +100,7 @@ def walk_layout(v: dict[str, float], gait: int) -> dict[str, float]:
         dr *= 0.5
     third = tempo.whole_steps(beat / 3.0, DT)
     if gait == 2:
-        # two motion quantities (1 and `second_speed`) circulate: at the same speed the
+        # two motion quantities (1 and 1/2) circulate: at the same speed the
         # cycle lasts 4/3 longer (measured: 8/3 beats), so the speed makes up for it
         third = beat / 4.0 / DT
     speed = step / (2 * third * DT)
@@ -134,9 +135,10 @@ def build_walk(v: dict[str, float]) -> dict[str, Any]:
         mass("medium", m, (0.0, 0.0, 0.0)),
     ]
     if gait == 2:
-        # composed: a second motion quantity is already in the medium, so two speeds take
-        # turns in the feet (the paper's walk "composed of two steps of different velocities")
-        masses[2]["velocity"] = [speed * v["second_speed"], 0.0, 0.0]
+        # composed: a second motion quantity, half the first, is already in the medium, so
+        # two speeds take turns in the feet (the paper's walk "composed of two steps having
+        # different velocities"). Only this ratio gives a regular cycle (others tangle).
+        masses[2]["velocity"] = [speed * COMPOSED_SECOND_SPEED, 0.0, 0.0]
     return {
         "model": model_table("walk", f"to walk (paper 5.2), {GAITS[gait]}"),
         "mass": masses,
@@ -168,14 +170,6 @@ WALK = Verb(
             0.5,
             at_least=0.0,
             at_most=0.9,
-        ),
-        Param(
-            "second_speed",
-            "1",
-            "composed gait: the second speed over the first",
-            0.5,
-            above=0.0,
-            at_most=1.0,
         ),
     ),
     builder=build_walk,
