@@ -8,8 +8,10 @@ present values (position, velocity, current, ...) are published into that memory
 Coordinates: the horn's physical angle is ``raw`` encoder ticks (what Present Position would
 read with Drive Mode 0 and Homing Offset 0; multi-turn). The register frame is
 ``present = dir * raw + homing_offset`` with ``dir = -1`` when Drive Mode bit 0 (reverse)
-is set. In Position Control Mode (3) turning torque on folds ``dir * raw`` into one turn
-[0, 4096), as the firmware resets the multi-turn count.
+is set. In Position Control Mode (3) turning torque on folds the Present Position
+``dir * raw + homing_offset`` into one turn [0, 4096), as the firmware resets the
+multi-turn count: the wrap point moves with the homing offset, which is what lets a
+calibration's offset put a joint range that crosses raw 0/4095 in one continuous span.
 
 Behaviour chosen where the e-Manual is silent (documented, unverified on hardware):
 - Torque Enable 0 -> 1 copies Present Position into Goal Position, so the servo holds.
@@ -336,12 +338,17 @@ class Servo:
         """Position in the register frame without the homing offset."""
         return self.direction * self.raw
 
+    def _fold_one_turn(self, q: float) -> float:
+        """Fold `q` so that the Present Position `q + homing_offset` lies in [0, 4096)."""
+        offset = self.get("homing_offset")
+        return (q + offset) % TICKS_PER_TURN - offset
+
     def _torque_changed(self, now: float) -> None:
         if self.torque:
             mode = self.get("operating_mode")
             q = self.present_q()
             if mode == 3:
-                q = q % TICKS_PER_TURN
+                q = self._fold_one_turn(q)
                 self.raw = self.direction * q
             self.put("goal_position", round(q) + self.get("homing_offset"))
             self.profile = Profile.hold(q)
@@ -607,7 +614,7 @@ class Servo:
     def clear_multi_turn(self, now: float) -> None:
         """CLEAR (option 0x01): fold the position into one turn, as the firmware does."""
         self.advance(now)
-        q = self.present_q() % TICKS_PER_TURN
+        q = self._fold_one_turn(self.present_q())
         self.raw = self.direction * q
         self.profile = Profile.hold(q)
         self.put("goal_position", round(q) + self.get("homing_offset"))

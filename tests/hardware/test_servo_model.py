@@ -151,6 +151,25 @@ def test_drive_mode_reverse_and_homing_offset_in_present_position(bus, c, until)
     assert position(c, 3) == 600
 
 
+def test_torque_on_folds_the_present_position_with_its_homing_offset(bus, c):
+    """The wrap point moves with the homing offset, so an offset can centre a joint range
+    that crosses raw 0/4095: a second torque-on must not throw the joint a turn away."""
+    bus.write(3, "torque_enable", 0)
+    bus.write(3, "drive_mode", 0)
+    bus.write(3, "homing_offset", 2048)
+    bus.move_by_hand(3, -195)  # just below raw 0: the calibrated zero pose sits at raw 0
+    assert position(c, 3) == 1853
+    for _ in range(2):
+        assert c.ph.write1ByteTxRx(c.port, 3, 64, 1) == (COMM_SUCCESS, 0)
+        assert position(c, 3) == 1853  # not 1853 + 4096
+        assert c.ph.write1ByteTxRx(c.port, 3, 64, 0) == (COMM_SUCCESS, 0)
+    bus.move_by_hand(3, 4000)  # raw 4000 = -96 + a turn: folds to present 4000 + 2048 - 4096
+    assert c.ph.write1ByteTxRx(c.port, 3, 64, 1) == (COMM_SUCCESS, 0)
+    assert position(c, 3) == 1952
+    assert c.ph.write1ByteTxRx(c.port, 3, 64, 0) == (COMM_SUCCESS, 0)
+    bus.write(3, "homing_offset", 0)
+
+
 def test_hand_moves_are_scripted_and_need_torque_off(bus, c):
     bus.write(4, "torque_enable", 0)
     bus.move_by_hand(4, 0)
