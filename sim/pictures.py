@@ -189,10 +189,11 @@ def animate(
 ) -> Path:
     """A GIF (Pillow) or MP4 (ffmpeg, if installed): particles and links moving.
 
-    Frames are taken from the trajectory at up to 25 per second of simulated time and
-    played in real time. `overlay(frame_index)` may return 3-D line segments (for example
-    a puppet's stick figure) drawn over the particles; `frame_index` indexes the
-    trajectory. A progress bar goes to stderr while frames render.
+    Frames are taken from the trajectory at up to 25 per second of simulated time (fewer
+    for runs longer than 60 s, at most 1500 frames) and played in real time.
+    `overlay(frame_index)` may return 3-D line segments (for example a puppet's stick
+    figure) drawn over the particles; `frame_index` indexes the trajectory. A progress bar
+    goes to stderr while frames render.
     """
     path = Path(path)
     _check_folder(path)
@@ -211,9 +212,9 @@ def animate(
     rate = float(trajectory.meta.get("rate_hz") or _rate(trajectory))
     fps = min(MAX_FPS, rate) if fps is None else fps
     stride = max(1, round(rate / fps))
+    if math.ceil(count / stride) > MAX_FRAMES:  # a long run: fewer frames a second, all of it
+        stride = math.ceil(count / MAX_FRAMES)
     frames = list(range(0, count, stride))
-    if len(frames) > MAX_FRAMES:
-        frames = frames[:MAX_FRAMES]
     fps = rate / stride
     pos = trajectory.positions
     still = np.ptp(pos, axis=0).max(axis=1) == 0.0  # fixed points (and what never moved)
