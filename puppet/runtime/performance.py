@@ -21,11 +21,11 @@ Fault policy (``"fault"``):
 - dropped or corrupt packets are retried by the driver within the cycle budget and counted
   (``read_failures``, ``retries``); a read that still fails leaves ``present`` NaN in the
   take for that joint and cycle; the goal row is always written.
-- a servo that answers no read for ``silent_cycles`` consecutive cycles (default 10, 0.1 s
-  at 100 Hz), or reports a hardware error (overload, overheating, voltage, electrical
-  shock, encoder) is named in the message and the stats, and the puppet stops safely: the
-  faulted joint holds its last goal (its torque may already be off after a shutdown), the
-  others ramp to rest, then torque off.
+- a servo that answers no read for ``silent_s`` (default 0.25 s, 25 cycles at 100 Hz), or
+  reports a hardware error (overload, overheating, voltage, electrical shock, encoder; or
+  its Bus Watchdog expired after a stall) is named in the message and the stats, and the
+  puppet stops safely: the faulted joint holds its last goal (its torque may already be
+  off after a shutdown), the others ramp to rest, then torque off.
 - with ``keep_going`` the faulted joint's torque is turned off (limp) and the dance goes on
   with the others; it stops as above when no joint is left.
 """
@@ -65,9 +65,11 @@ class PerformanceConfig:
     duration_s: float | None = None  # None or 0: until the reference ends or Ctrl+C
     hold: bool = False
     ramp_speed_rad_s: float = DEFAULT_RAMP_SPEED_RAD_S
-    watchdog_s: float = 0.1
+    # 0.25 s: a killed host stops the servos a quarter second later, and a loaded machine's
+    # stalls (seen up to ~0.1 s here with other test suites running) do not trip it.
+    watchdog_s: float = 0.25
     keep_going: bool = False
-    silent_cycles: int = 10
+    silent_s: float = 0.25
     spin_s: float | None = None  # None: min(1 ms, a quarter of the period), see schedule
 
     @property
@@ -85,6 +87,11 @@ class PerformanceConfig:
     def __post_init__(self) -> None:
         if not (math.isfinite(self.rate_hz) and self.rate_hz > 0):
             raise ValueError(f"rate must be a positive number of Hz, got {self.rate_hz!r}")
+
+    @property
+    def silent_cycles(self) -> int:
+        """Consecutive unread cycles after which a servo counts as gone."""
+        return max(2, math.ceil(self.silent_s * self.rate_hz))
 
 
 class StopRequest:

@@ -98,7 +98,7 @@ def test_unplugged_servo_stops_the_puppet_or_keeps_going(rt, emulator, calibrate
     assert "elbow_r" in d["fault"] and "stopped answering" in d["fault"]
     assert take.frames == d["frames"] < 600
     assert np.isnan(take.present[-5:, elbow]).all()
-    assert d["missed_reads"]["elbow_r"] >= 10
+    assert d["missed_reads"]["elbow_r"] >= 25  # 0.25 s of silence at 100 Hz
 
 
 def test_keep_going_dances_on_without_the_unplugged_servo(

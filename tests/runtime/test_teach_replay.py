@@ -35,7 +35,7 @@ def test_teach_records_scripted_hand_moves_and_replays_them(
         f"at = [[0.3, {rest[knee]}], [1.0, {target_knee}]]\n"
         "[[move]]\n"
         'joint = "elbow_r"\n'
-        f"at = [[0.2, {target_elbow}]]\n"
+        f"at = [[0.2, {rest[elbow]}], [1.0, {target_elbow}]]\n"
     )
     take_path = tmp_path / "taught.csv"
     # Dry run: the emulated bus is started by the command and the script moves its joints.
