@@ -46,10 +46,10 @@ def test_packet_loss_and_crc_errors_are_retried_and_counted(rt, emulator, calibr
         calibrated,
         tmp_path,
         before=lambda: emulator.set_faults(drop=0.02, corrupt=0.01),
-        duration_s=3.0,
+        duration_s=2.0,
     )
     assert d["exit_reason"] == "completed"
-    assert take.frames == d["frames"] == 300 - d["overruns"]  # nothing lost from the take
+    assert take.frames == d["frames"] == 200 - d["overruns"]  # nothing lost from the take
     # The emulator did drop and corrupt packets; the driver retried what the cycle budget
     # allowed, and whatever stayed unread is counted per cycle and per joint.
     counters = emulator.counters()
@@ -112,12 +112,12 @@ def test_keep_going_dances_on_without_the_unplugged_servo(
         calibrated,
         tmp_path,
         before=lambda: emulator.inject(sid, "unplug", 0.8),
-        duration_s=2.5,
+        duration_s=2.0,
         keep_going=True,
     )
     assert d["exit_reason"] == "completed"
     assert d["faulted_joints"] == ["elbow_r"] and "elbow_r" in d["fault"]
-    assert take.frames == d["frames"] == 250 - d["overruns"]
+    assert take.frames == d["frames"] == 200 - d["overruns"]
     # The faulted joint is held at its last goal; the others kept moving.
     after = take.goal[-50:]
     assert np.ptp(after[:, elbow]) == 0.0

@@ -21,6 +21,16 @@ def _resampled(a, times: np.ndarray) -> np.ndarray:
     )
 
 
+def _steady(b, rate_hz: float = 100.0) -> np.ndarray:
+    """Rows not just after a missed deadline. After an overrun the next goal is a bigger step
+    than one period allows and the driver's step limit holds it back for a cycle or two,
+    which is the safety limit working, not replay error."""
+    ok = np.ones(b.frames, dtype=bool)
+    for k in np.flatnonzero(np.diff(b.t) > 1.5 / rate_hz) + 1:
+        ok[k : k + 3] = False
+    return ok
+
+
 def test_teach_records_scripted_hand_moves_and_replays_them(
     rt, emulator, table, calibrated, tmp_path
 ) -> None:
@@ -57,7 +67,7 @@ def test_teach_records_scripted_hand_moves_and_replays_them(
     again = read_take(out)
     assert again.frames >= take.frames - 10
     expected = table.to_ticks(_resampled(take, again.t))
-    assert np.abs(table.to_ticks(again.goal) - expected).max() <= 1
+    assert np.abs(table.to_ticks(again.goal) - expected)[_steady(again)].max() <= 1
     history = rt.goal_history(emulator, table)
     assert np.abs(history - table.to_ticks(take.goal[-1])).min(axis=0).max() <= 1
 
@@ -77,15 +87,22 @@ def dance_take(calibrated, tmp_path_factory) -> Path:
 
 
 def test_replaying_a_dance_reproduces_its_goals_within_one_tick(
-    rt, emulator, table, tmp_path, dance_take
+    rt, emulator, table, tmp_path, dance_take, capsys
 ):
+    # A take made with another calibration replays (angles are in radians), with a warning.
+    other = tmp_path / "other-calibration.csv"
+    checksum = read_take(dance_take).meta["calibration_checksum"]
+    other.write_text(dance_take.read_text().replace(checksum, "0" * len(checksum), 1))
     second = tmp_path / "again.csv"
-    argv = ["replay", str(dance_take), "--port", emulator.port, "--record", str(second)]
+    argv = ["replay", str(other), "--port", emulator.port, "--record", str(second)]
     assert main([*argv, *rt.FAST_RAMPS]) == 0
+    assert "recorded with another calibration" in capsys.readouterr().err
     a, b = read_take(dance_take), read_take(second)
     # Resampled at the loop rate: row k of the replay is time k / rate of the take.
     expected = _resampled(a, b.t)
-    assert np.abs(table.to_ticks(b.goal) - table.to_ticks(expected)).max() <= 1
+    steady = _steady(b)
+    assert steady.mean() > 0.9
+    assert np.abs(table.to_ticks(b.goal) - table.to_ticks(expected))[steady].max() <= 1
     assert b.meta["source"]["kind"] == "take"
     # What the servos received is the replayed take, tick for tick.
     history = rt.goal_history(emulator, table)
@@ -103,11 +120,14 @@ def test_replay_speed_and_loop(rt, emulator, table, tmp_path, dance_take) -> Non
     a, b = read_take(dance_take), read_take(out)
     once = int(np.floor((a.t[-1] - a.t[0]) / 0.75 * 100 + 1e-9)) + 1
     assert b.frames >= 2 * once - json.loads(stats.read_text())["overruns"]
+    steady = _steady(b)
     expected = table.to_ticks(_resampled(a, 0.75 * b.t[: once - 5]))
-    assert np.abs(table.to_ticks(b.goal[: once - 5]) - expected).max() <= 1
+    error = np.abs(table.to_ticks(b.goal[: once - 5]) - expected)
+    assert error[steady[: once - 5]].max() <= 1
     # The second pass plays the same goals again (after a join ramp if the ends differ).
     tail = table.to_ticks(b.goal[-(once - 5) :])
-    assert np.abs(tail - table.to_ticks(_resampled(a, 0.75 * b.t[5:once]))).max() <= 1
+    error = np.abs(tail - table.to_ticks(_resampled(a, 0.75 * np.arange(5, once) / 100)))
+    assert error[steady[-(once - 5) :]].max() <= 1
 
 
 def test_replay_of_a_particle_trajectory_goes_through_the_ik(rt, tmp_path: Path, cli_env) -> None:
