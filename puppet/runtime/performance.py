@@ -337,8 +337,12 @@ class Performance:
             labels = [self.table.label(i) for i in np.flatnonzero(self._faulted)]
             problems = str(exc).removeprefix("stop: ").split("; ")
             if not labels or not all(any(lb in p for lb in labels) for p in problems):
+                self._failed(exc)
                 raise
             stats.fault = f"{stats.fault}; {exc}" if stats.fault else str(exc)
+        except Exception as exc:
+            self._failed(exc)
+            raise
         finally:
             clamps = self.source.ik_clamps
             if clamps is not None:
@@ -348,6 +352,12 @@ class Performance:
             if self.take is not None:
                 self.take.close({"exit_reason": stats.exit_reason})
         return stats
+
+    def _failed(self, exc: BaseException) -> None:
+        """An exception ends the performance: the take's end line and the stats say so."""
+        self.stats.exit_reason = "fault"
+        text = f"{type(exc).__name__}: {exc}"
+        self.stats.fault = f"{self.stats.fault}; {text}" if self.stats.fault else text
 
     def _safe_telemetry(self) -> dict[str, Any]:
         try:

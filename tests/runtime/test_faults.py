@@ -123,3 +123,33 @@ def test_keep_going_dances_on_without_the_unplugged_servo(
     assert np.ptp(after[:, elbow]) == 0.0
     others = np.delete(after, elbow, axis=1)
     assert np.ptp(others, axis=0).max() > 0.01
+
+
+def test_an_exception_mid_dance_turns_torque_off_and_keeps_the_take(
+    rt, emulator, calibrated, table, tmp_path
+):
+    description, joints, _, _ = calibrated
+    names = [j.name for j in joints]
+
+    class Broken(LiveSimulationSource):
+        def next(self, skip: int = 0):
+            if self._k >= 50:
+                raise RuntimeError("the reference broke")
+            return super().next(skip)
+
+    with ServoBus(emulator.port, 1_000_000, joints, rate_hz=100.0) as bus:
+        bus.verify()
+        bus.configure()
+        source = Broken(Simulation(load_model(rt.DANCE)), IKMapper(description), names, 100.0)
+        take = TakeWriter(tmp_path / "t.csv", names, {"rate_hz": 100.0}).open()
+        rest = np.zeros(len(names))
+        perf = Performance(bus, joints, source, rest, PerformanceConfig(), take=take)
+        try:
+            perf.run()
+        except RuntimeError as exc:
+            assert "broke" in str(exc)
+        else:
+            raise AssertionError("the exception was swallowed")
+        assert all(emulator.read(int(i), "torque_enable") == 0 for i in table.ids)
+    kept = read_take(tmp_path / "t.csv")
+    assert kept.frames == 50 and kept.complete and kept.end["exit_reason"] == "fault"
