@@ -1,10 +1,11 @@
 """The puppet as a stick figure: line segments of a pose through forward kinematics.
 
-Used to draw the puppet beside (over) the particles in `puppet simulate --animate
---puppet NAME`, and by anything else that wants to see a pose: `segments(description,
-angles)` gives puppet-frame segments; `StickOverlay` maps a particle trajectory through the
-IK mapper and draws the result in the model's own coordinates, anchored on the model's
-pelvis frame, so each puppet limb appears where the particles it follows are.
+Used to draw the puppet beside the particles in `puppet simulate --animate --puppet NAME`,
+and by anything else that wants to see a pose: `segments(description, angles)` gives
+puppet-frame segments; `StickOverlay` maps a particle trajectory through the IK mapper and
+draws the result in the model's own coordinates, anchored on the model's pelvis frame, so
+each puppet limb moves with the particles it follows (`sim.pictures.animate` then shifts
+the whole figure to stand beside them).
 """
 
 from __future__ import annotations

@@ -251,6 +251,8 @@ class Simulation:
             "params": dict(model.params),
             "tempo": model.tempo,
             "quality": list(model.quality),
+            "view": model.view,
+            "links": link_pairs(model),
         }
         return Trajectory(
             t=t,
@@ -262,6 +264,20 @@ class Simulation:
             landmarks=dict(model.landmarks),
             meta=meta,
         )
+
+
+def link_pairs(model: Model) -> list[list[int]]:
+    """Particle index pairs of every link (all kinds), sorted and without repeats.
+
+    Stored in a trajectory's metadata so that pictures of a saved trajectory draw its links
+    exactly, without rebuilding the model that made it.
+    """
+    pairs = {
+        (int(a), int(b))
+        for group in model.links.values()
+        for a, b in zip(group.i, group.j, strict=True)
+    }
+    return [list(p) for p in sorted(pairs)]
 
 
 def _subset(links: LinkSet, mask: np.ndarray) -> LinkSet:

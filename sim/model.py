@@ -31,7 +31,9 @@ LINK_KINDS = ("spring", "contact", "attraction", "exchange")
 AXES = "xyz"
 
 _TOP_KEYS = {"model", "params", "mass", "link", "landmarks", "part"}
-_MODEL_KEYS = {"name", "dt", "gravity", "description", "tempo"}
+_MODEL_KEYS = {"name", "dt", "gravity", "description", "tempo", "view"}
+# Picture planes a model may prefer (`[model] view`); sim.pictures draws exactly these.
+VIEWS = ("floor", "front", "side")
 _MASS_KEYS = {"name", "mass", "position", "velocity", "fixed", "force"}
 _PART_KEYS = {"model", "verb", "prefix", "set"}
 _LINK_KEYS: dict[str, set[str]] = {
@@ -110,6 +112,7 @@ class Model:
     exchanges: ExchangeSet
     tempo: float | None = None
     quality: tuple[str, ...] = ()
+    view: str | None = None  # preferred picture plane (`[model] view`), one of VIEWS
     index: dict[str, int] = field(default_factory=dict, repr=False)
 
     def __post_init__(self) -> None:
@@ -166,6 +169,8 @@ def load_model(
         model = model_from_document(doc, origin=str(path), overrides=values)
         return _with_extras(model, tempo=float(tempo), quality=())
     text = str(source)
+    if path.is_dir():
+        raise ModelError(f"{text}: is a folder, not a model file (give a .toml file)")
     if path.suffix or os.sep in text or "/" in text:
         raise ModelError(f"{text}: no such model file")
     doc = verb_document(text, overrides, tempo, quality)
@@ -279,6 +284,7 @@ class _Assembly:
     links: list[_Link]
     landmarks: dict[str, str]
     params: dict[str, float]
+    view: str | None = None
 
 
 class _Context:
@@ -369,6 +375,9 @@ def _assemble(
             f"key 'tempo' must name a [params] entry (the BPM --tempo sets), not "
             f"{model_table['tempo']!r}",
         )
+    view = model_table.get("view")
+    if view is not None and view not in VIEWS:
+        raise ctx.fail("[model]", f"key 'view' must be one of {', '.join(VIEWS)}, not {view!r}")
     gravity = (0.0, 0.0, 0.0)
     if "gravity" in model_table:
         gravity = ctx.vector(model_table["gravity"], "[model]", "gravity")
@@ -379,6 +388,7 @@ def _assemble(
 
     all_params = dict(params)
     part_dts: list[float] = []
+    part_views: set[str] = set()
     offered: dict[str, list[tuple[str, str]]] = {}  # landmark -> [(prefix, particle)]
     for k, part in enumerate(parts_raw, 1):
         where = f"[[part]] #{k}"
@@ -396,6 +406,8 @@ def _assemble(
         sub = _assemble_part(ctx, part, where, values, base, stack)
         if sub.dt is not None:
             part_dts.append(sub.dt)
+        if sub.view is not None:
+            part_views.add(sub.view)
         for m in sub.masses:
             m.name = f"{prefix}.{m.name}"
             masses.append(m)
@@ -411,6 +423,8 @@ def _assemble(
             offered.setdefault(landmark, []).append((prefix, f"{prefix}.{particle}"))
     if dt is None and part_dts:
         dt = min(part_dts)  # the smallest step is stable for every part (explicit scheme)
+    if view is None and len(part_views) == 1:
+        view = part_views.pop()  # parts that agree on a view lend it to the whole
 
     own_landmarks = doc.get("landmarks", {})
     if not isinstance(own_landmarks, dict):
@@ -428,7 +442,7 @@ def _assemble(
         if not isinstance(particle, str):
             raise ctx.fail("[landmarks]", f"key '{landmark}' must name a particle (a string)")
         landmarks[landmark] = particle
-    return _Assembly(name, dt, masses, links, landmarks, all_params)
+    return _Assembly(name, dt, masses, links, landmarks, all_params, view)
 
 
 def _part_prefix(ctx: _Context, part: dict[str, Any], k: int) -> str:
@@ -736,6 +750,7 @@ def _build(assembly: _Assembly, origin: str) -> Model:
         contacts=sets["contact"],
         attractions=sets["attraction"],
         exchanges=_exchange_set(groups["exchange"]),
+        view=assembly.view,
     )
 
 

@@ -9,9 +9,11 @@ for steps, frontal for squat and salsa), else from where the particles actually 
 from __future__ import annotations
 
 import math
+import os
 import shutil
 import sys
 from collections.abc import Callable, Sequence
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -26,12 +28,14 @@ from matplotlib import animation
 from sim.errors import ModelError
 from sim.trajectory import Trajectory
 
-# view name -> (horizontal axis, vertical axis, title)
+# view name -> (horizontal axis, vertical axis, title); the same names as sim.model.VIEWS
 VIEWS: dict[str, tuple[int, int, str]] = {
     "floor": (0, 1, "floor plane (from above)"),
     "front": (1, 2, "frontal plane (facing the dancer)"),
     "side": (0, 2, "sagittal plane (from the side)"),
 }
+PLOT_SUFFIXES = (".png",)
+ANIMATION_SUFFIXES = (".gif", ".mp4")
 AXIS_NAMES = "xyz"
 MAX_FPS = 25.0
 MAX_FRAMES = 1500
@@ -43,15 +47,16 @@ Overlay = Callable[[int], Sequence[Segment]]
 
 
 def choose_view(trajectory: Trajectory, view: str | None = None) -> str:
-    """The plane to draw: explicit, else the verb's preference, else the two axes along
-    which the free particles move most."""
+    """The plane to draw: explicit, else the model's `[model] view` (kept in the
+    trajectory's metadata), else the built-in verb's, else the two axes along which the
+    free particles move most."""
     if view is not None:
         if view not in VIEWS:
             raise ModelError(f"view '{view}' is unknown (use: {', '.join(VIEWS)})")
         return view
-    preferred = _verb_view(trajectory)
-    if preferred in VIEWS:
-        return preferred
+    for preferred in (trajectory.meta.get("view"), _verb_view(trajectory)):
+        if preferred in VIEWS:
+            return str(preferred)
     spread = np.ptp(trajectory.positions, axis=0).max(axis=0)  # (3,) per axis
     first, second = sorted(np.argsort(spread)[-2:])
     for name, (h, v, _) in VIEWS.items():
@@ -71,14 +76,24 @@ def _verb_view(trajectory: Trajectory) -> str | None:
 
 
 def links_of(trajectory: Trajectory) -> list[tuple[int, int]]:
-    """Index pairs of the model's links, rebuilt from the trajectory's origin if possible.
+    """Index pairs of the model's links: from the trajectory's metadata (`links`, written by
+    `Simulation.run`), else rebuilt from the model it names.
 
-    A trajectory does not carry its links, but it names its model: a built-in verb (with
-    the parameter values it ran with) or a model file. If that cannot be rebuilt (file
-    moved, edited), the animation simply draws particles without links.
+    Older trajectories do not carry their links, but they name their model: a built-in
+    verb (with the parameter values it ran with) or a model file. If that cannot be rebuilt
+    (file moved, edited), the animation simply draws particles without links.
     """
     from sim.model import load_model
 
+    stored = trajectory.meta.get("links")
+    if isinstance(stored, list):
+        n = len(trajectory.names)
+        try:
+            pairs = sorted({(int(a), int(b)) for a, b in stored})
+        except (TypeError, ValueError):
+            pairs = []
+        if pairs and all(0 <= a < n and 0 <= b < n for a, b in pairs):
+            return pairs
     origin = str(trajectory.meta.get("origin", ""))
     params = trajectory.meta.get("params") or {}
     try:
@@ -116,8 +131,7 @@ def _shown(trajectory: Trajectory, limit: int = 16) -> dict[str, int]:
 
 def plot(trajectory: Trajectory, path: str | Path, view: str | None = None) -> Path:
     """A PNG: the paths in the verb's plane, coordinates over time, and the energies."""
-    path = Path(path)
-    _check_folder(path)
+    path = check_picture_path(path, "--plot", PLOT_SUFFIXES)
     view = choose_view(trajectory, view)
     h, v, title = VIEWS[view]
     t = trajectory.t
@@ -160,9 +174,16 @@ def plot(trajectory: Trajectory, path: str | Path, view: str | None = None) -> P
     ax_e.legend(fontsize=7, loc="best")
     ax_e.grid(alpha=0.3)
     fig.tight_layout()
-    fig.savefig(path)
-    plt.close(fig)
-    _palette(path)
+    tmp = path.with_name(f".{path.name}.tmp{path.suffix}")
+    try:
+        fig.savefig(tmp, format="png")
+        _palette(tmp)
+        tmp.replace(path)  # an existing picture is replaced whole or not at all
+    except OSError as exc:
+        raise ModelError(f"--plot {path}: cannot write: {exc.strerror or exc}") from None
+    finally:
+        plt.close(fig)
+        tmp.unlink(missing_ok=True)
     return path
 
 
@@ -172,10 +193,63 @@ def _palette(path: Path) -> None:
 
     with Image.open(path) as image:
         small = image.convert("RGB").quantize(colors=256, method=Image.Quantize.MEDIANCUT)
-    small.save(path, optimize=True)
+    small.save(path, format="PNG", optimize=True)
 
 
 # ----------------------------------------------------------------------------- animate
+
+
+@dataclass(frozen=True)
+class Framing:
+    """What an animation shows and where: axis box (lo, hi, pad in the view's two axes),
+    which particles are framed or never move, and the overlay's segments per frame with the
+    shift that puts them beside the particles."""
+
+    lo: np.ndarray  # (2,) m
+    hi: np.ndarray  # (2,) m
+    pad: float  # m
+    still: np.ndarray  # (N,) bool: fixed points (and what never moved)
+    framed: np.ndarray  # (N,) bool: particles the box is made to hold
+    inside: np.ndarray  # (N,) bool: particles inside the box at the start
+    shift: np.ndarray  # (2,) m, added to the overlay's picture coordinates
+    overlay: dict[int, Sequence[Segment]]
+
+    def keeps(self, k: int) -> bool:
+        """Is particle `k` worth drawing a link to (framed, or in view anyway)?"""
+        return bool(self.framed[k] or self.inside[k])
+
+
+def framing(
+    trajectory: Trajectory,
+    view: str,
+    frames: Sequence[int],
+    overlay: Overlay | None = None,
+    beside: bool = True,
+) -> Framing:
+    """The axis box for `frames`: what moves and the landmarks (far anchors, such as a
+    knee's plane hold, stay outside), then the overlay (shifted beside the particles along
+    the horizontal axis if `beside`), so that nothing drawn is clipped."""
+    h, v, _ = VIEWS[view]
+    pos = trajectory.positions
+    still = np.ptp(pos, axis=0).max(axis=1) == 0.0
+    framed = ~still | np.isin(np.arange(len(trajectory.names)), list(_shown(trajectory).values()))
+    lo = pos[:, framed][:, :, [h, v]].min(axis=(0, 1))
+    hi = pos[:, framed][:, :, [h, v]].max(axis=(0, 1))
+    pad = 0.1 * max(float((hi - lo).max()), 0.05)
+    inside = np.all((pos[0][:, [h, v]] >= lo - pad) & (pos[0][:, [h, v]] <= hi + pad), axis=1)
+    drawn: dict[int, Sequence[Segment]] = {}
+    shift = np.zeros(2)
+    if overlay is not None:
+        drawn = {f: overlay(f) for f in frames}
+        ends = [p for segs in drawn.values() for seg in segs for p in seg]
+        if ends:
+            xy = np.asarray(ends, dtype=np.float64)[:, [h, v]]
+            o_lo, o_hi = xy.min(axis=0), xy.max(axis=0)
+            if beside:
+                shift[0] = hi[0] + pad - o_lo[0]
+            lo = np.minimum(lo, o_lo + shift)
+            hi = np.maximum(hi, o_hi + shift)
+    return Framing(lo, hi, pad, still, framed, inside, shift, drawn)
 
 
 def animate(
@@ -186,24 +260,20 @@ def animate(
     progress: bool = True,
     links: Sequence[tuple[int, int]] | None = None,
     fps: float | None = None,
+    beside: bool = True,
 ) -> Path:
     """A GIF (Pillow) or MP4 (ffmpeg, if installed): particles and links moving.
 
     Frames are taken from the trajectory at up to 25 per second of simulated time (fewer
     for runs longer than 60 s, at most 1500 frames) and played in real time.
     `overlay(frame_index)` may return 3-D line segments (for example a puppet's stick
-    figure) drawn over the particles; `frame_index` indexes the trajectory. A progress bar
+    figure); `frame_index` indexes the trajectory. With `beside` the overlay is shifted, as
+    a whole and along the picture's horizontal axis, to stand just right of the particles
+    (otherwise it is drawn where it is); the axis limits always cover it. A progress bar
     goes to stderr while frames render.
     """
-    path = Path(path)
-    _check_folder(path)
+    path = check_picture_path(path, "--animate", ANIMATION_SUFFIXES)
     suffix = path.suffix.lower()
-    if suffix not in (".gif", ".mp4"):
-        raise ModelError(f"--animate {path}: unknown picture suffix (use .gif or .mp4)")
-    if suffix == ".mp4" and not animation.FFMpegWriter.isAvailable():
-        raise ModelError(
-            f"--animate {path}: writing MP4 needs ffmpeg, which is not installed; use .gif"
-        )
     view = choose_view(trajectory, view)
     h, v, title = VIEWS[view]
     if links is None:
@@ -217,14 +287,9 @@ def animate(
     frames = list(range(0, count, stride))
     fps = rate / stride
     pos = trajectory.positions
-    still = np.ptp(pos, axis=0).max(axis=1) == 0.0  # fixed points (and what never moved)
-    # frame what moves and the landmarks; far anchors (a knee's plane hold) stay outside
-    framed = ~still | np.isin(np.arange(len(trajectory.names)), list(_shown(trajectory).values()))
-    lo = pos[:, framed][:, :, [h, v]].min(axis=(0, 1))
-    hi = pos[:, framed][:, :, [h, v]].max(axis=(0, 1))
-    pad = 0.1 * max(float((hi - lo).max()), 0.05)
-    inside = np.all((pos[0][:, [h, v]] >= lo - pad) & (pos[0][:, [h, v]] <= hi + pad), axis=1)
-    links = [(a, b) for a, b in links if (framed[a] or inside[a]) and (framed[b] or inside[b])]
+    box = framing(trajectory, view, frames, overlay, beside)
+    lo, hi, pad, still, shift = box.lo, box.hi, box.pad, box.still, box.shift
+    links = [(a, b) for a, b in links if box.keeps(a) and box.keeps(b)]
     fig, ax = plt.subplots(figsize=(5, 5), dpi=72)
     ax.set_xlim(lo[0] - pad, hi[0] + pad)
     ax.set_ylim(lo[1] - pad, hi[1] + pad)
@@ -239,12 +304,14 @@ def animate(
     (extra,) = ax.plot([], [], "-", color="k", lw=2.0)
     clock = ax.text(0.02, 0.96, "", transform=ax.transAxes, fontsize=8, va="top")
 
-    def segments_xy(segs: Sequence[Segment]) -> tuple[list[float], list[float]]:
+    def segments_xy(
+        segs: Sequence[Segment], dx: float = 0.0, dy: float = 0.0
+    ) -> tuple[list[float], list[float]]:
         xs: list[float] = []
         ys: list[float] = []
         for a, b in segs:
-            xs += [float(a[h]), float(b[h]), math.nan]
-            ys += [float(a[v]), float(b[v]), math.nan]
+            xs += [float(a[h]) + dx, float(b[h]) + dx, math.nan]
+            ys += [float(a[v]) + dy, float(b[v]) + dy, math.nan]
         return xs, ys
 
     def draw(k: int) -> tuple[Any, ...]:
@@ -253,7 +320,7 @@ def animate(
         xs, ys = segments_xy([(p[a], p[b]) for a, b in links])
         link_lines.set_data(xs, ys)
         if overlay is not None:
-            ox, oy = segments_xy(overlay(frames[k]))
+            ox, oy = segments_xy(box.overlay[frames[k]], *shift)
             extra.set_data(ox, oy)
         clock.set_text(f"t = {trajectory.t[frames[k]]:.2f} s")
         return dots, link_lines, extra, clock
@@ -269,6 +336,8 @@ def animate(
     try:
         anim.save(str(tmp), writer=writer, progress_callback=callback)
         tmp.replace(path)
+    except OSError as exc:
+        raise ModelError(f"--animate {path}: cannot write: {exc.strerror or exc}") from None
     finally:
         plt.close(fig)
         if tmp.exists():
@@ -296,10 +365,26 @@ def _progress_bar(label: str, width: int = 30) -> Callable[[int, int], None]:
     return report
 
 
-def _check_folder(path: Path) -> None:
-    folder = path.parent if str(path.parent) else Path(".")
+def check_picture_path(path: str | Path, option: str, suffixes: Sequence[str]) -> Path:
+    """Refuse a picture path that cannot be written, before any work is done on it: an
+    unknown suffix, a folder, a folder that does not exist or cannot be written, MP4
+    without ffmpeg. Returns the path."""
+    path = Path(path)
+    suffix = path.suffix.lower()
+    if suffix not in suffixes:
+        raise ModelError(f"{option} {path}: unknown picture suffix (use {' or '.join(suffixes)})")
+    if path.is_dir():
+        raise ModelError(f"{option} {path}: is a folder; give a file name ending in {suffix}")
+    folder = path.parent
     if not folder.is_dir():
-        raise ModelError(f"{path}: folder {folder} does not exist")
+        raise ModelError(f"{option} {path}: folder {folder} does not exist")
+    if not os.access(folder, os.W_OK | os.X_OK):
+        raise ModelError(f"{option} {path}: folder {folder} is not writable")
+    if suffix == ".mp4" and not animation.FFMpegWriter.isAvailable():
+        raise ModelError(
+            f"{option} {path}: writing MP4 needs ffmpeg, which is not installed; use .gif"
+        )
+    return path
 
 
 def ffmpeg_available() -> bool:

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import math
+import os
 import time
 from pathlib import Path
 
@@ -95,8 +96,7 @@ def parse_sets(items: list[str]) -> dict[str, float]:
 
 def run(args: argparse.Namespace) -> int:
     model = load_model(args.model, parse_sets(args.set), args.tempo, args.quality)
-    if args.out:
-        _check_out(args.out)
+    _check_outputs(args)
     sim = Simulation(model)
     started = time.perf_counter()
     trajectory = sim.run(args.duration, args.rate)
@@ -112,13 +112,43 @@ def run(args: argparse.Namespace) -> int:
     return _render(args, trajectory)
 
 
+def _check_outputs(args: argparse.Namespace) -> None:
+    """Refuse every bad output (--out, --plot, --animate, --puppet) before simulating, so
+    nothing is written when one of them would fail."""
+    if args.out:
+        _check_out(args.out)
+    plot, anim = getattr(args, "plot", None), getattr(args, "animate", None)
+    if plot or anim:
+        from sim import pictures
+
+        if plot:
+            pictures.check_picture_path(plot, "--plot", pictures.PLOT_SUFFIXES)
+        if anim:
+            pictures.check_picture_path(anim, "--animate", pictures.ANIMATION_SUFFIXES)
+    if getattr(args, "puppet", None) is not None:
+        if not anim:
+            raise ModelError(
+                f"--puppet {args.puppet}: the stick figure is drawn in --animate; add "
+                "--animate FILE.gif (or drop --puppet)"
+            )
+        from puppet.description import Description, load_description
+
+        if not isinstance(args.puppet, Description):
+            args.puppet = load_description(args.puppet)
+
+
 def _check_out(path: str) -> None:
     """Refuse a bad --out before simulating, not after."""
     if not path.lower().endswith((".csv", ".npz")):
         raise ModelError(f"--out {path}: unknown trajectory suffix (use .csv or .npz)")
-    folder = Path(path).parent
+    out = Path(path)
+    if out.is_dir():
+        raise ModelError(f"--out {path}: is a folder; give a file name ending in {out.suffix}")
+    folder = out.parent
     if not folder.is_dir():
         raise ModelError(f"--out {path}: folder {folder} does not exist")
+    if not os.access(folder, os.W_OK | os.X_OK):
+        raise ModelError(f"--out {path}: folder {folder} is not writable")
 
 
 def _render(args: argparse.Namespace, trajectory: Trajectory) -> int:

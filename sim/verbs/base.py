@@ -98,7 +98,7 @@ class Verb:
     section: str
     beats: float  # beats per cycle (the unit `bpm` refers to)
     cycle: str  # what one cycle is, in words (for `puppet verbs NAME`)
-    view: str  # preferred picture: "floor" (x-y), "front" (y-z), "side" (x-z), "3d"
+    view: str  # preferred picture: "floor" (x-y), "front" (y-z), "side" (x-z): sim.model.VIEWS
     params: tuple[Param, ...]
     builder: Builder = field(repr=False)
 
@@ -173,6 +173,7 @@ class Verb:
                 f"({exc}); move them back toward the defaults (`puppet verbs {self.name}`)"
             ) from None
         doc.setdefault("params", {}).update(values)
+        doc.setdefault("model", {}).setdefault("view", self.view)  # kept by a saved --show
         return doc
 
     def period_s(self, bpm: float) -> float:

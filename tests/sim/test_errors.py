@@ -60,6 +60,11 @@ CASES = [
         ["[landmarks]", "'bassin'"],
     ),
     ("not TOML", ("[model]", "[model"), ["not valid TOML"]),
+    (
+        "unknown view",
+        ('name = "sway"', 'name = "sway"\nview = "top"'),
+        ["[model]", "'view'", "floor"],
+    ),
     ("duplicate mass", ('name = "anchor"', 'name = "basin"'), ["'basin' already exists"]),
     ("bad axes", ("rest_length = 0.0", 'rest_length = 0.0\naxes = "xw"'), ["'axes'"]),
     (

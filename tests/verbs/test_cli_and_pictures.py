@@ -141,8 +141,9 @@ def test_views_per_verb_and_overlay_is_drawn(tmp_path):
     walk = Simulation(load_model("walk")).run(0.4, 50)
     assert pictures.choose_view(squat) == "front"
     assert pictures.choose_view(walk) == "floor"
-    # a model without a verb: the view follows where the particles move (x and z here)
+    # a model without a verb or a view: the view follows where the particles move (x and z)
     walk.meta["model"] = "my model"
+    walk.meta.pop("view")
     walk.positions[:, :, 1] = 0.0
     walk.positions[:, 0, 2] = np.linspace(0, 0.3, len(walk))
     assert pictures.choose_view(walk) == "side"
