@@ -78,6 +78,26 @@ def line_speed(fd: int) -> int:
         return 0
 
 
+def check_output_paths(trace: str | os.PathLike | None, link: str | None) -> None:
+    """Refuse a --trace or --link path that would fail or destroy something, before the pty
+    exists: a folder, a folder that does not exist; for --link, anything already there
+    but a symlink (a stale link from an earlier run is replaced, a file never is)."""
+    for option, value in (("--trace", trace), ("--link", link)):
+        if value is None:
+            continue
+        path = os.fspath(value)
+        folder = os.path.dirname(path) or "."
+        if not os.path.isdir(folder):
+            raise HardwareError(f"{option} {path}: folder {folder} does not exist")
+        if option == "--link" and os.path.lexists(path) and not os.path.islink(path):
+            raise HardwareError(
+                f"--link {path}: a file or folder is already there; give a new path (only an "
+                "old symlink is replaced)"
+            )
+        if option == "--trace" and os.path.isdir(path):
+            raise HardwareError(f"--trace {path}: is a folder; give a file name (.log or .jsonl)")
+
+
 class BusServer:
     """The chain of emulated servos behind one pty. See the module docstring."""
 
@@ -92,6 +112,7 @@ class BusServer:
         link: str | None = None,
         gap_s: float | None = None,
     ):
+        check_output_paths(trace, link)
         self.t0 = time.monotonic()
         self.wire_time = wire_time
         self.gap_s = gap_s if gap_s is not None else (0.0015 if wire_time else 0.02)
@@ -110,9 +131,13 @@ class BusServer:
         self.link = link
         if link:
             with contextlib.suppress(FileNotFoundError):
-                os.unlink(link)
+                os.unlink(link)  # a symlink (check_output_paths refused anything else)
             os.symlink(self.port, link)
-        self.trace = TraceWriter(trace, self.t0) if trace else None
+        try:
+            self.trace = TraceWriter(trace, self.t0) if trace else None
+        except OSError as exc:
+            self.close()
+            raise HardwareError(f"--trace {trace}: cannot write: {exc.strerror or exc}") from None
         self.chain.trace = self.trace
         self.buf = b""
         self.last_rx = 0.0
@@ -386,12 +411,13 @@ class BusServer:
             return json.dumps({"error": f"{type(exc).__name__}: {exc}"}).encode()
 
     def close(self) -> None:
-        if self.trace:
+        if getattr(self, "trace", None):
             self.trace.close()
             self.trace = None
         if self.link:
-            with contextlib.suppress(FileNotFoundError):
-                os.unlink(self.link)
+            with contextlib.suppress(OSError):
+                if os.readlink(self.link) == self.port:  # still ours: leave anything else be
+                    os.unlink(self.link)
             self.link = None
         for fd in (self.master, self.slave):
             with contextlib.suppress(OSError):

@@ -91,7 +91,9 @@ def run(args: argparse.Namespace) -> int:
     print(f"port: {server.port}", flush=True)
     ids = ", ".join(f"{s.id}:{s.info.name}" for s in server.servos)
     print(
-        f"puppet emulate: serving {len(servos)} servos at {args.baud} bps ({ids})", file=sys.stderr
+        f"puppet emulate: serving {len(servos)} servo{'s' * (len(servos) != 1)} at {args.baud} bps "
+        f"({ids})",
+        file=sys.stderr,
     )
     server.serve()
     return 0
