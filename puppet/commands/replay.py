@@ -20,10 +20,12 @@ from puppet.errors import PuppetError
 from puppet.runtime import outputs
 from puppet.runtime.performance import Performance, PerformanceConfig
 from puppet.runtime.rig import (
+    Rig,
     add_bus_arguments,
     add_output_arguments,
     check_ramp_speed,
     check_rate,
+    load_puppet_and_calibration,
     open_rig,
 )
 from puppet.runtime.sources import ArraySource
@@ -120,10 +122,19 @@ def run(args: argparse.Namespace) -> int:
         raise PuppetError(f"--loop {args.loop}: must be 1 or more")
     outputs.check_output_paths(args)
     take = read_take(path) if is_take(path) else None
+    warnings: list[str] = []
+    if take is not None:
+        # Refuse a take the puppet cannot play before any bus is opened.
+        description, joints, cal_path, checksum = load_puppet_and_calibration(
+            args.puppet, args.calibration
+        )
+        check_ramp_speed(args.ramp_speed, joints)
+        puppet = Rig(description, joints, cal_path, checksum, bus=None, port="", baud=args.baud)
+        warnings = validate_take(take, puppet)
     with open_rig(args.port, args.baud, args.puppet, args.calibration, rate) as rig:
         check_ramp_speed(args.ramp_speed, rig.joints)
         if take is not None:
-            for w in validate_take(take, rig):
+            for w in warnings:
                 print(f"puppet replay: warning: {w}", file=sys.stderr)
             t, goals, names = take.t, take.goal, take.joints
             info = {

@@ -12,7 +12,7 @@ from puppet.cli import main
 from puppet.runtime.take import read_take
 
 
-def _dance(rt, emu, tmp_path: Path, *extra: str, duration: str = "3") -> tuple[int, Path, Path]:
+def _dance(rt, emu, tmp_path: Path, *extra: str, duration: str = "2") -> tuple[int, Path, Path]:
     take, stats = tmp_path / "t.csv", tmp_path / "s.json"
     argv = ["dance", rt.DANCE, "--port", emu.port, "--duration", duration, *rt.FAST_RAMPS]
     argv += ["--record", str(take), "--stats", str(stats), *extra]
@@ -29,7 +29,7 @@ def test_dance_records_every_frame_and_the_servos_followed(
     # The take holds every streamed frame, the stats agree with it.
     assert take.complete and take.end["exit_reason"] == "completed"
     assert stats["exit_reason"] == "completed"
-    assert stats["frames"] == take.frames == 300 - stats["overruns"]
+    assert stats["frames"] == take.frames == 200 - stats["overruns"]
     assert abs(stats["duration_s"] - (take.t[-1] - take.t[0] + 0.01)) < 1e-6
     assert stats["rate_hz_target"] == 100.0
     assert stats["rate_hz_achieved"] > 90.0

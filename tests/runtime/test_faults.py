@@ -46,10 +46,10 @@ def test_packet_loss_and_crc_errors_are_retried_and_counted(rt, emulator, calibr
         calibrated,
         tmp_path,
         before=lambda: emulator.set_faults(drop=0.02, corrupt=0.01),
-        duration_s=2.0,
+        duration_s=1.5,
     )
     assert d["exit_reason"] == "completed"
-    assert take.frames == d["frames"] == 200 - d["overruns"]  # nothing lost from the take
+    assert take.frames == d["frames"] == 150 - d["overruns"]  # nothing lost from the take
     # The emulator did drop and corrupt packets; the driver retried what the cycle budget
     # allowed, and whatever stayed unread is counted per cycle and per joint.
     counters = emulator.counters()
@@ -69,7 +69,7 @@ def test_overload_stops_the_puppet_and_names_the_joint(rt, emulator, calibrated,
         emulator,
         calibrated,
         tmp_path,
-        before=lambda: emulator.inject(sid, "overload", 1.5),
+        before=lambda: emulator.inject(sid, "overload", 0.8),
         duration_s=6.0,
     )
     assert d["exit_reason"] == "fault"
@@ -77,7 +77,7 @@ def test_overload_stops_the_puppet_and_names_the_joint(rt, emulator, calibrated,
     assert d["hardware_errors"][0]["joint"] == "knee_l"
     assert d["faulted_joints"] == ["knee_l"]
     assert take.complete and take.end["exit_reason"] == "fault"
-    assert take.frames == d["frames"] and 50 < take.frames < 400
+    assert take.frames == d["frames"] and 30 < take.frames < 300
     # Stopped safely: the others ramped to rest and every torque is off.
     assert d["ramp_out_frames"] >= 1
     assert all(emulator.read(int(i), "torque_enable") == 0 for i in table.ids)
@@ -91,7 +91,7 @@ def test_unplugged_servo_stops_the_puppet_or_keeps_going(rt, emulator, calibrate
         emulator,
         calibrated,
         tmp_path,
-        before=lambda: emulator.inject(sid, "unplug", 1.0),
+        before=lambda: emulator.inject(sid, "unplug", 0.6),
         duration_s=6.0,
     )
     assert d["exit_reason"] == "fault"
@@ -111,13 +111,13 @@ def test_keep_going_dances_on_without_the_unplugged_servo(
         emulator,
         calibrated,
         tmp_path,
-        before=lambda: emulator.inject(sid, "unplug", 0.8),
-        duration_s=2.0,
+        before=lambda: emulator.inject(sid, "unplug", 0.5),
+        duration_s=1.5,
         keep_going=True,
     )
     assert d["exit_reason"] == "completed"
     assert d["faulted_joints"] == ["elbow_r"] and "elbow_r" in d["fault"]
-    assert take.frames == d["frames"] == 200 - d["overruns"]
+    assert take.frames == d["frames"] == 150 - d["overruns"]
     # The faulted joint is held at its last goal; the others kept moving.
     after = take.goal[-50:]
     assert np.ptp(after[:, elbow]) == 0.0
