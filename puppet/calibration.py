@@ -206,6 +206,12 @@ def _match(
             "give the right --calibration or recalibrate"
         )
     by_name = {j.name: j for j in joints}
+    unknown = sorted(set(by_name) - set(description.joint_names))
+    if unknown:  # before "not calibrated": a misspelt name is the likelier mistake
+        raise PuppetError(
+            f"{path}: [[joint]] {unknown[0]!r} is not a joint of {description.source} "
+            f"(its joints: {', '.join(description.joint_names)})"
+        )
     for dj in description.joints:
         cj = by_name.get(dj.name)
         if cj is None:
@@ -218,11 +224,6 @@ def _match(
                 f"{path}: [[joint]] {dj.name!r} is servo {cj.servo_id} ({cj.model}) but "
                 f"{description.source} says servo {dj.servo_id} ({dj.model}); recalibrate"
             )
-    unknown = sorted(set(by_name) - set(description.joint_names))
-    if unknown:
-        raise PuppetError(
-            f"{path}: [[joint]] {unknown[0]!r} is not a joint of {description.source}"
-        )
     return [by_name[n] for n in description.joint_names]
 
 

@@ -11,11 +11,13 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import os
 from pathlib import Path
 
 from puppet.calibrate import SdkServoAccess, StreamConsole, calibrate, check
 from puppet.calibration import default_calibration_path, emulator_servos, load_calibration
 from puppet.description import load_description
+from puppet.errors import PuppetError
 
 NAME = "calibrate"
 HELP = "calibrate the puppet's servos interactively (zero pose, ranges, directions), or --check"
@@ -65,13 +67,30 @@ def run(args: argparse.Namespace) -> int:
             )
             return 1 if problems else 0
         if port is None:
-            port = _emulated(stack, description, args.baud)
             out = Path(args.out) if args.out else Path(f"{description.name}.dry-run.toml")
+            _check_out(out)
+            port = _emulated(stack, description, args.baud)
         else:
             out = Path(args.out) if args.out else default_calibration_path(description)
+            _check_out(out, may_create=not args.out)  # the calibration folder is made
         access = stack.enter_context(SdkServoAccess(port, args.baud, models))
         calibrate(description, access, StreamConsole(), out)
     return 0
+
+
+def _check_out(out: Path, may_create: bool = False) -> None:
+    """Refuse an output the procedure could not write, before a person spends minutes on it.
+    `may_create`: the default calibration folder, which saving creates if need be."""
+    if out.is_dir():
+        raise PuppetError(f"--out {out}: is a folder; give a file name ending in .toml")
+    if may_create and not out.parent.exists():
+        return
+    if not out.parent.is_dir():
+        raise PuppetError(
+            f"--out {out}: folder {out.parent} does not exist; create it or choose another path"
+        )
+    if not os.access(out.parent, os.W_OK | os.X_OK):
+        raise PuppetError(f"--out {out}: folder {out.parent} is not writable")
 
 
 def _emulated(

@@ -89,6 +89,13 @@ def test_save_is_atomic_and_keeps_the_old_file(tmp_path):
         (lambda t: t.replace('puppet = "dancer"', 'puppet = "robot"'), "not 'dancer'"),
         (lambda t: t.replace("servo_id = 2\n", "servo_id = 1\n", 1), "already joint"),
         (lambda t: t.replace("min_rad", "low_rad", 1), "unknown key 'low_rad'"),
+        (
+            lambda t: t.replace('name = "hip_yaw_l"', 'name = "hip_yawn_l"', 1),
+            "[[joint]] 'hip_yawn_l' is not a joint of",
+        ),
+        (lambda t: t.replace("zero_ticks = 2048", 'zero_ticks = "x"', 1), "must be an integer"),
+        (lambda t: t.replace("[calibration]", "[calibratio]", 1), "unknown top-level key"),
+        (lambda t: t.replace("[calibration]", "[calibration", 1), "not valid TOML"),
     ],
 )
 def test_bad_calibration_one_clear_line(tmp_path, dancer, edit, message):
@@ -340,6 +347,9 @@ def test_cli_errors_are_one_line(capsys, tmp_path):
     for args, message in (
         (["calibrate", "--port", "/dev/no-such-adapter"], "/dev/no-such-adapter: no such device"),
         (["calibrate", "--check", str(tmp_path / "none.toml")], "no such calibration file"),
+        (["calibrate", "--out", str(tmp_path)], "is a folder"),
+        (["calibrate", "--out", str(tmp_path / "no" / "cal.toml")], "does not exist"),
+        (["calibrate", "--puppet", str(tmp_path / "none.toml")], "none.toml"),
     ):
         assert main(args) == 2
         err = capsys.readouterr().err
