@@ -36,6 +36,7 @@ from sim.model import LinkSet, Model
 from sim.trajectory import Trajectory
 
 RATE_TOLERANCE = 1e-6  # relative: how close 1/(rate dt) must be to a whole number
+MAX_TRAJECTORY_BYTES = 4 * 2**30  # a batch run holds everything in memory; refuse beyond this
 
 
 @dataclass(frozen=True, eq=False, slots=True)
@@ -235,6 +236,14 @@ class Simulation:
         period = every * self.model.dt
         count = math.floor(duration_s / period + 1e-9) + 1
         n = len(self.model.names)
+        size = count * (3 * n + 4) * 8  # bytes of t, positions and the three energies
+        if size > MAX_TRAJECTORY_BYTES:
+            raise ModelError(
+                f"--duration {duration_s:g} s at {1.0 / period:g} frames/s makes {count:,} "
+                f"frames of {n} particles ({size / 2**30:.1f} GiB), more than "
+                f"{MAX_TRAJECTORY_BYTES / 2**30:g} GiB: lower --duration or --rate (or stream "
+                "with Simulation.frames())"
+            )
         t = np.empty(count)
         positions = np.empty((count, n, 3))
         energy = np.empty((3, count))

@@ -110,6 +110,7 @@ def test_the_good_file_runs(write_model, cli):
         (["--tempo", "120"], ["--tempo needs", "[model] tempo"]),
         (["--quality", "soft"], ["--quality needs a built-in verb"]),
         (["--duration", "-1"], ["--duration"]),
+        (["--duration", "1e9"], ["--duration 1e+09 s", "GiB", "lower --duration or --rate"]),
     ],
 )
 def test_bad_arguments_are_refused_with_one_line(write_model, cli, args, words):
