@@ -9,7 +9,6 @@ for steps, frontal for squat and salsa), else from where the particles actually 
 from __future__ import annotations
 
 import math
-import os
 import shutil
 import sys
 from collections.abc import Callable, Sequence
@@ -26,7 +25,7 @@ import numpy as np
 from matplotlib import animation
 
 from sim.errors import ModelError
-from sim.trajectory import Trajectory
+from sim.trajectory import Trajectory, check_output_path
 
 # view name -> (horizontal axis, vertical axis, title); the same names as sim.model.VIEWS
 VIEWS: dict[str, tuple[int, int, str]] = {
@@ -366,21 +365,10 @@ def _progress_bar(label: str, width: int = 30) -> Callable[[int, int], None]:
 
 
 def check_picture_path(path: str | Path, option: str, suffixes: Sequence[str]) -> Path:
-    """Refuse a picture path that cannot be written, before any work is done on it: an
-    unknown suffix, a folder, a folder that does not exist or cannot be written, MP4
-    without ffmpeg. Returns the path."""
-    path = Path(path)
-    suffix = path.suffix.lower()
-    if suffix not in suffixes:
-        raise ModelError(f"{option} {path}: unknown picture suffix (use {' or '.join(suffixes)})")
-    if path.is_dir():
-        raise ModelError(f"{option} {path}: is a folder; give a file name ending in {suffix}")
-    folder = path.parent
-    if not folder.is_dir():
-        raise ModelError(f"{option} {path}: folder {folder} does not exist")
-    if not os.access(folder, os.W_OK | os.X_OK):
-        raise ModelError(f"{option} {path}: folder {folder} is not writable")
-    if suffix == ".mp4" and not animation.FFMpegWriter.isAvailable():
+    """Refuse a picture path that cannot be written, before any work is done on it (see
+    `sim.trajectory.check_output_path`), and MP4 without ffmpeg. Returns the path."""
+    path = check_output_path(path, option, tuple(suffixes), kind="picture")
+    if path.suffix.lower() == ".mp4" and not animation.FFMpegWriter.isAvailable():
         raise ModelError(
             f"{option} {path}: writing MP4 needs ffmpeg, which is not installed; use .gif"
         )

@@ -117,6 +117,30 @@ class Trajectory:
         return meta
 
 
+SUFFIXES = (".csv", ".npz")
+
+
+def check_output_path(
+    path: str | os.PathLike[str],
+    option: str,
+    suffixes: tuple[str, ...] = SUFFIXES,
+    kind: str = "trajectory",
+) -> Path:
+    """Refuse an output path that cannot be written, before any work goes into it: an
+    unknown suffix, a folder, a folder that does not exist or cannot be written."""
+    text, path = os.fspath(path), Path(path)
+    if path.suffix.lower() not in suffixes or text.endswith(os.sep):
+        raise ModelError(f"{option} {path}: unknown {kind} suffix (use {' or '.join(suffixes)})")
+    if path.is_dir():
+        raise ModelError(f"{option} {path}: is a folder; give a file name ending in {path.suffix}")
+    folder = path.parent
+    if not folder.is_dir():
+        raise ModelError(f"{option} {path}: folder {folder} does not exist")
+    if not os.access(folder, os.W_OK | os.X_OK):
+        raise ModelError(f"{option} {path}: folder {folder} is not writable")
+    return path
+
+
 def _writer(path: Path) -> Callable[[Trajectory, BinaryIO], None]:
     suffix = path.suffix.lower()
     if suffix == ".csv":

@@ -4,16 +4,14 @@ from __future__ import annotations
 
 import argparse
 import math
-import os
 import time
-from pathlib import Path
 
 import numpy as np
 
 from sim.engine import Simulation
 from sim.errors import ModelError
 from sim.model import load_model
-from sim.trajectory import Trajectory
+from sim.trajectory import Trajectory, check_output_path
 
 NAME = "simulate"
 HELP = "run a mass-interaction model (file or built-in verb) and write or summarise it"
@@ -116,7 +114,7 @@ def _check_outputs(args: argparse.Namespace) -> None:
     """Refuse every bad output (--out, --plot, --animate, --puppet) before simulating, so
     nothing is written when one of them would fail."""
     if args.out:
-        _check_out(args.out)
+        check_output_path(args.out, "--out")
     plot, anim = getattr(args, "plot", None), getattr(args, "animate", None)
     if plot or anim:
         from sim import pictures
@@ -135,20 +133,6 @@ def _check_outputs(args: argparse.Namespace) -> None:
 
         if not isinstance(args.puppet, Description):
             args.puppet = load_description(args.puppet)
-
-
-def _check_out(path: str) -> None:
-    """Refuse a bad --out before simulating, not after."""
-    if not path.lower().endswith((".csv", ".npz")):
-        raise ModelError(f"--out {path}: unknown trajectory suffix (use .csv or .npz)")
-    out = Path(path)
-    if out.is_dir():
-        raise ModelError(f"--out {path}: is a folder; give a file name ending in {out.suffix}")
-    folder = out.parent
-    if not folder.is_dir():
-        raise ModelError(f"--out {path}: folder {folder} does not exist")
-    if not os.access(folder, os.W_OK | os.X_OK):
-        raise ModelError(f"--out {path}: folder {folder} is not writable")
 
 
 def _render(args: argparse.Namespace, trajectory: Trajectory) -> int:

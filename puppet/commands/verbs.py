@@ -41,7 +41,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     if args.name is None:
         if args.show or args.set or args.tempo is not None or args.quality:
-            raise ModelError("puppet verbs: --show, --set, --tempo, --quality need a verb NAME")
+            raise ModelError(
+                "--show, --set, --tempo, --quality need a verb NAME (`puppet verbs` lists them)"
+            )
         print(listing())
         return 0
     verb = REGISTRY.get(args.name)
