@@ -150,6 +150,11 @@ def load_model(
     their parameters; a plain model file refuses them rather than ignoring them.
     """
     path = Path(source)
+    if path.is_file() and path.suffix.lower() in (".csv", ".npz"):
+        raise ModelError(
+            f"{path}: a trajectory (what `puppet simulate --out` writes), not a model file "
+            "(TOML); `puppet replay FILE` plays it on the puppet"
+        )
     if path.is_file():
         if quality:
             raise ModelError(

@@ -83,6 +83,13 @@ def test_a_folder_as_out_or_model_is_refused(write_model, cli, tmp_path):
     assert len(err.strip().splitlines()) == 1
 
 
+def test_a_trajectory_given_as_the_model_is_named_as_such(write_model, cli, tmp_path):
+    take = tmp_path / "run.npz"
+    assert cli("simulate", write_model(MODEL), "--duration", "0.1", "--out", take)[0] == 0
+    status, _, err = cli("simulate", take)
+    assert status == 2 and "a trajectory" in err and "not a model file" in err
+
+
 def test_a_failed_picture_leaves_an_existing_picture_whole(write_model, cli, tmp_path, monkeypatch):
     """The plot is written to a temporary file and renamed: a failure mid-write keeps the
     old picture and leaves no temporary file."""
