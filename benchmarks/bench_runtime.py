@@ -6,8 +6,11 @@ For the default 16-servo puppet at 1 Mbps it measures:
   live (simulation -> IK -> driver -> take row every cycle) at 100 Hz, and the CPU time
   per cycle split into simulation, IK, bus and recording;
 - the highest rate the loop sustains (achieved >= 99 % of target, overruns <= 1 %), found
-  by stepping the rate up in fractions of the computed wire ceiling, both dancing live and
-  replaying a take (where the reference costs nothing, so the loop and bus are measured).
+  by stepping the rate up in fractions of the computed wire ceiling: dancing live in the
+  loop's process, dancing live with the reference one frame ahead in a worker process
+  (`puppet dance --pipeline`), and replaying a take (the reference costs nothing there, so
+  the loop and bus alone are measured);
+- the same bus cycle called back to back without the runtime, for comparison.
 
 Run: ``python benchmarks/bench_runtime.py [--seconds 10] [--probe-seconds 3]``.
 Prints the machine it ran on; no figure here is asserted by a test. The machine is shared:
@@ -29,6 +32,7 @@ import numpy as np
 from hardware.driver import wire
 from puppet.ik import IKMapper
 from puppet.runtime.performance import Performance, PerformanceConfig
+from puppet.runtime.pipeline import PipelinedSimulationSource
 from puppet.runtime.rig import Rig, open_rig
 from puppet.runtime.sources import ArraySource, LiveSimulationSource, ReferenceSource
 from puppet.runtime.take import TakeWriter, read_take
@@ -88,6 +92,15 @@ def live(verb: str) -> SourceFactory:
     def make(rig: Rig, rate_hz: float) -> ReferenceSource:
         mapper = IKMapper(rig.description)
         return LiveSimulationSource(Simulation(model), mapper, rig.joint_names, rate_hz)
+
+    return make
+
+
+def pipelined(verb: str) -> SourceFactory:
+    model = load_model(verb)
+
+    def make(rig: Rig, rate_hz: float) -> ReferenceSource:
+        return PipelinedSimulationSource(model, rig.description, rig.joint_names, rate_hz)
 
     return make
 
@@ -155,7 +168,14 @@ def main(argv: list[str] | None = None) -> int:
         d100 = perform(args.baud, live(args.verb), 100.0, args.seconds, take)
         print(line(f"live {args.verb} 100 Hz", d100))
         results = {}
-        for label, make in (("live", live(args.verb)), ("replay", replay(take))):
+        d100p = perform(args.baud, pipelined(args.verb), 100.0, args.seconds, take.with_name("p"))
+        print(line(f"pipelined {args.verb} 100 Hz", d100p))
+        probes = (
+            ("live", live(args.verb)),
+            ("pipelined", pipelined(args.verb)),
+            ("replay", replay(take)),
+        )
+        for label, make in probes:
             results[label] = probe(
                 label, args.baud, make, ceiling.ceiling_hz, args.probe_seconds, tmp
             )

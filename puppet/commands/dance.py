@@ -43,6 +43,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--animate", metavar="OUT.gif", help="render what the servos did beside the reference"
     )
+    parser.add_argument(
+        "--pipeline",
+        action="store_true",
+        help="compute the reference one frame ahead in a worker process (for high --rate)",
+    )
 
 
 def run(args: argparse.Namespace) -> int:
@@ -75,7 +80,12 @@ def run(args: argparse.Namespace) -> int:
     with open_rig(args.port, args.baud, args.puppet, args.calibration, rate) as rig:
         check_ramp_speed(args.ramp_speed, rig.joints)
         mapper = IKMapper(rig.description)
-        source = LiveSimulationSource(Simulation(model), mapper, rig.joint_names, rate, info)
+        if args.pipeline:
+            from puppet.runtime.pipeline import PipelinedSimulationSource
+
+            source = PipelinedSimulationSource(model, rig.description, rig.joint_names, rate, info)
+        else:
+            source = LiveSimulationSource(Simulation(model), mapper, rig.joint_names, rate, info)
         take = None
         if args.record:
             meta = outputs.take_meta(rig, rate, info)

@@ -344,6 +344,8 @@ class Performance:
             self._failed(exc)
             raise
         finally:
+            with contextlib.suppress(Exception):
+                self.source.close()
             clamps = self.source.ik_clamps
             if clamps is not None:
                 stats.add_ik_clamps(clamps)

@@ -65,6 +65,10 @@ class ReferenceSource(ABC):
         """Frames left (None: endless)."""
         return None
 
+    def close(self) -> None:
+        """Release what the source holds (a worker process); called at the end of a run."""
+        return None
+
 
 def simulation_rate(dt_s: float, rate_hz: float) -> float:
     """The frame rate to step the simulation at for a loop at ``rate_hz``.
