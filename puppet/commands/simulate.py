@@ -158,7 +158,8 @@ def summary(sim: Simulation, traj: Trajectory, wall_s: float) -> str:
     """A few lines a person can read: what ran, how fast, energy, how far landmarks moved."""
     model = sim.model
     free = int((~model.fixed).sum())
-    kinds = ", ".join(f"{len(g)} {k}" for k, g in model.links.items() if len(g)) or "no links"
+    kinds = ", ".join(_count(len(g), k, f"{k}s") for k, g in model.links.items() if len(g))
+    kinds = kinds or "no links"
     steps = sim.steps
     speed = f"{steps / wall_s:,.0f} steps/s with output" if wall_s > 0 else "-"
     e0, e1 = traj.total[0], traj.total[-1]

@@ -39,6 +39,10 @@ def test_simulate_prints_a_summary_and_writes_files(cli, tmp_path):
     status, out, err = cli("simulate", SALSA, "--duration", "2", "--rate", "100")
     assert (status, err) == (0, "")
     assert "salsa sketch" in out and "landmark pelvis" in out and "201 frames" in out
+    first = out.splitlines()[0]  # counts in words a person reads, plurals included
+    model = load_model(SALSA)
+    springs = len(model.springs)
+    assert springs > 1 and f"{springs} springs" in first, first
     status, out, err = cli(
         "simulate", SALSA, "--duration", "1", "--set", "bpm=120", "--out", tmp_path / "salsa.npz"
     )
