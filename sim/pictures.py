@@ -341,9 +341,6 @@ def animate(
         plt.close(fig)
         if tmp.exists():
             tmp.unlink()
-        if progress:
-            sys.stderr.write("\n")
-            sys.stderr.flush()
     return path
 
 
@@ -354,11 +351,22 @@ def _rate(trajectory: Trajectory) -> float:
 
 
 def _progress_bar(label: str, width: int = 30) -> Callable[[int, int], None]:
+    """A bar redrawn in place on a terminal; in a log (not a terminal) one line, not a
+    thousand carriage returns."""
+    live = sys.stderr.isatty()
+
     def report(done: int, total: int) -> None:
         total = max(total, 1)
+        if not live:
+            if done == 0:
+                sys.stderr.write(f"rendering {label}: {total} frames\n")
+                sys.stderr.flush()
+            return
         filled = int(width * (done + 1) / total)
         bar = "#" * filled + "." * (width - filled)
         sys.stderr.write(f"\rrendering {label} [{bar}] {done + 1}/{total} frames")
+        if done + 1 >= total:
+            sys.stderr.write("\n")
         sys.stderr.flush()
 
     return report

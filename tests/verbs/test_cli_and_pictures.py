@@ -114,7 +114,8 @@ def test_plot_and_animate_write_valid_pictures(tmp_path, capsys):
     args = ["simulate", "walk", "--duration", "1", "--rate", "50"]
     assert main([*args, "--plot", str(png), "--animate", str(gif)]) == 0
     captured = capsys.readouterr()
-    assert "rendering walk.gif" in captured.err  # the progress bar
+    assert "rendering walk.gif: 26 frames" in captured.err  # the progress, in a log ...
+    assert captured.err.count("rendering") == 1 and "\r" not in captured.err  # ... one line
     with Image.open(png) as image:
         assert image.format == "PNG"
         assert image.size == (880, 440)
