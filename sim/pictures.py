@@ -23,6 +23,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import numpy as np
 from matplotlib import animation
+from matplotlib.ticker import MaxNLocator
 
 from sim.errors import ModelError
 from sim.trajectory import Trajectory, check_output_path
@@ -148,6 +149,7 @@ def plot(trajectory: Trajectory, path: str | Path, view: str | None = None) -> P
     ax_path.set_xlabel(f"{AXIS_NAMES[h]} (m)")
     ax_path.set_ylabel(f"{AXIS_NAMES[v]} (m)")
     ax_path.set_aspect("equal", adjustable="datalim")
+    ax_path.xaxis.set_major_locator(MaxNLocator(5))  # a narrow panel: ticks must not collide
     ax_path.set_title(f"{trajectory.meta.get('model', 'model')}: {title}", fontsize=10)
     ax_path.legend(fontsize=7, loc="best")
     ax_path.grid(alpha=0.3)
