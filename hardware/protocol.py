@@ -217,11 +217,3 @@ def decode_all(buf: bytes) -> tuple[list[Packet], bytes]:
         if step.packet is not None and step.error is None:
             packets.append(step.packet)
         buf = buf[step.consumed :]
-
-
-def u16(value: int) -> bytes:
-    return (value & 0xFFFF).to_bytes(2, "little")
-
-
-def u32(value: int) -> bytes:
-    return (value & 0xFFFFFFFF).to_bytes(4, "little")

@@ -73,7 +73,7 @@ def _now() -> float:
     return time.perf_counter()
 
 
-SETUP_MARGIN_S = 0.02  # timeout margin outside the cycle: no budget to keep, so be patient
+SETUP_MARGIN_S = 0.05  # timeout margin outside the cycle: no budget to keep, so be patient
 
 
 def _patient(method):
@@ -325,7 +325,7 @@ class ServoBus:
         self._require_open()
         found: dict[int, str | None] = {}
         for joint in self.table:
-            head = self._read_raw(joint.servo_id, 0, 7, tries=3)
+            head = self._read_raw(joint.servo_id, 0, 7, tries=4)
             if head is None:
                 found[joint.servo_id] = None
                 continue

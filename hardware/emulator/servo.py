@@ -55,7 +55,6 @@ WATCHDOG_TRIPPED = 0xFF
 _SPANS: dict[tuple[str, int, int], tuple[int, tuple]] = {}
 
 _I32 = struct.Struct("<i")
-_I16 = struct.Struct("<h")
 _U16 = struct.Struct("<H")
 # Realtime Tick (120) .. Present Temperature (146): contiguous on every X-series table here,
 # so publishing is one pack_into. Order of _PRESENT_NAMES = order of the struct fields.

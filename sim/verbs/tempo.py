@@ -42,12 +42,6 @@ def per_mass_eigenvalue(omega_rad_s: float, dt: float, rate: float = 0.0) -> flo
     return normalised_stiffness(omega_rad_s, dt, rate * dt) / (dt * dt)
 
 
-def discrete_frequency(k: float, m: float, dt: float, damping: float = 0.0) -> float:
-    """The angular frequency (rad/s) the scheme gives a mass m on k, z (the inverse)."""
-    big_k, z = k * dt * dt / m, damping * dt / m
-    return math.acos((2.0 - big_k - z) / (2.0 * math.sqrt(1.0 - z))) / dt
-
-
 # ----------------------------------------------------------------------------- networks
 
 
@@ -74,24 +68,6 @@ def stiffness_matrix(
         keep = np.repeat(~np.asarray(fixed, dtype=bool), 3)
         big = big[np.ix_(keep, keep)]
     return big
-
-
-def dominant_mode(
-    stiffness_3n: np.ndarray, masses_3n: np.ndarray, displacement_3n: np.ndarray
-) -> float:
-    """The eigenvalue lambda (1/s^2) of M^-1 K carrying most of `displacement`'s energy.
-
-    Used to find the rhythm an initial pose excites (e.g. the torsion of `turn`), so that
-    the tempo can scale the stiffness of the whole network onto it (all eigenvalues scale
-    linearly with a common stiffness factor).
-    """
-    root = 1.0 / np.sqrt(masses_3n)
-    sym = stiffness_3n * root[:, None] * root[None, :]
-    values, vectors = np.linalg.eigh(sym)
-    q = vectors.T @ (displacement_3n * np.sqrt(masses_3n))
-    energy = values * q * q
-    energy[values < 1e-9 * max(values.max(), 1.0)] = 0.0
-    return float(values[int(np.argmax(energy))])
 
 
 # ----------------------------------------------------------------------------- step grids
