@@ -162,6 +162,8 @@ def load_calibration(path: str | Path, description: Description | str | None = N
 
 
 def _joint(path: Path, i: int, entry: dict) -> JointServo:
+    if not isinstance(entry, dict):
+        raise PuppetError(f"{path}: [[joint]] #{i + 1} must be a table: write [[joint]] with keys")
     name = entry.get("name", f"#{i + 1}")
     where = f"{path}: [[joint]] {name!r}"
     extra = sorted(set(entry) - _JOINT_KEYS)

@@ -201,6 +201,8 @@ def parse_description(data: dict, label: str = "<description>") -> Description:
         label, "[puppet] pelvis_height", puppet.get("pelvis_height"), positive=True
     )
     placement = data.get("placement", {})
+    if not isinstance(placement, dict):
+        raise PuppetError(f"{label}: [placement] must be a table (reference_leg_length, ...)")
     _unknown(label, "placement", placement, _PLACEMENT_KEYS)
     ref_leg = _number(
         label,
@@ -250,6 +252,8 @@ def _parse_joints(raw: object, label: str) -> list[Joint]:
     ids: dict[int, str] = {}
     for i, entry in enumerate(raw):
         where = f"[[joint]] #{i + 1}"
+        if not isinstance(entry, dict):
+            raise PuppetError(f"{label}: {where} must be a table: write [[joint]] with keys")
         name = entry.get("name")
         if not isinstance(name, str) or not name:
             raise PuppetError(f"{label}: {where} needs a name")
@@ -311,6 +315,10 @@ def _parse_limbs(
     claimed: dict[str, str] = {}
     seen_names: set[str] = set()
     for i, entry in enumerate(raw):
+        if not isinstance(entry, dict):
+            raise PuppetError(
+                f"{label}: [[limb]] #{i + 1} must be a table: write [[limb]] with keys"
+            )
         name = entry.get("name")
         if not isinstance(name, str) or not name:
             raise PuppetError(f"{label}: [[limb]] #{i + 1} needs a name")

@@ -96,6 +96,7 @@ def test_save_is_atomic_and_keeps_the_old_file(tmp_path):
         (lambda t: t.replace("zero_ticks = 2048", 'zero_ticks = "x"', 1), "must be an integer"),
         (lambda t: t.replace("[calibration]", "[calibratio]", 1), "unknown top-level key"),
         (lambda t: t.replace("[calibration]", "[calibration", 1), "not valid TOML"),
+        (lambda t: "joint = [1, 2]\n" + t[: t.index("[[joint]]")], "[[joint]] #1 must be a table"),
     ],
 )
 def test_bad_calibration_one_clear_line(tmp_path, dancer, edit, message):

@@ -56,6 +56,18 @@ BAD = {
         lambda t: t.replace("rest = 0.4\n", "rest = 0.4\nspeed = 3\n", 1),
         r"unknown key 'speed'",
     ),
+    "joints that are not tables": (
+        lambda t: "joint = [1, 2]\n" + t[: t.index("[[joint]]")],
+        r"\[\[joint\]\] #1 must be a table",
+    ),
+    "limbs that are not tables": (
+        lambda t: 'limb = ["leg"]\n' + t[: t.index("[[limb]]")] + t[t.index("[[joint]]") :],
+        r"\[\[limb\]\] #1 must be a table",
+    ),
+    "placement that is not a table": (
+        lambda t: "placement = 0.9\n" + t[: t.index("[placement]")] + t[t.index("[segments]") :],
+        r"\[placement\] must be a table",
+    ),
 }
 
 
