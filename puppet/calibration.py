@@ -196,6 +196,11 @@ def _joint(path: Path, i: int, entry: dict) -> JointServo:
         joint.check_position_mode()
     except HardwareError as exc:
         raise PuppetError(f"{path}: {exc}") from None
+    except (OverflowError, ValueError):
+        raise PuppetError(
+            f"{where} limits {entry['min_rad']!r}..{entry['max_rad']!r} rad cannot be servo "
+            "ticks; give limits within one turn (-3.14..3.14)"
+        ) from None
     return joint
 
 

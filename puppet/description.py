@@ -328,11 +328,11 @@ def _parse_limbs(
             raise PuppetError(f"{label}: {where} appears twice")
         seen_names.add(name)
         kind = entry.get("kind")
-        if kind not in KINDS:
+        if not isinstance(kind, str) or kind not in KINDS:
             raise PuppetError(f"{label}: {where} kind {kind!r} must be one of {', '.join(KINDS)}")
         spec = KINDS[kind]
         side = entry.get("side")
-        if side not in SIDES:
+        if not isinstance(side, str) or side not in SIDES:
             raise PuppetError(f"{label}: {where} side {side!r} must be 'left' or 'right'")
         jnames = entry.get("joints")
         if not isinstance(jnames, list) or len(jnames) != len(spec["axes"]):
@@ -342,7 +342,7 @@ def _parse_limbs(
             )
         parent = "pelvis"
         for jn, axis in zip(jnames, spec["axes"], strict=True):
-            if jn not in by_name:
+            if not isinstance(jn, str) or jn not in by_name:
                 raise PuppetError(
                     f"{label}: {where} joints names unknown joint {jn!r}; define it as a [[joint]]"
                 )
@@ -365,7 +365,7 @@ def _parse_limbs(
         if not isinstance(marks, list) or len(marks) != 3:
             raise PuppetError(f"{label}: {where} landmarks must be [root, middle, end]")
         for m in marks:
-            if m not in LANDMARKS:
+            if not isinstance(m, str) or m not in LANDMARKS:
                 raise PuppetError(
                     f"{label}: {where} landmarks: unknown landmark {m!r}; known: "
                     f"{', '.join(LANDMARKS)}"
@@ -377,7 +377,7 @@ def _parse_limbs(
                 f"({', '.join(spec['segments'])})"
             )
         for s in segs:
-            if s not in segments:
+            if not isinstance(s, str) or s not in segments:
                 raise PuppetError(
                     f"{label}: {where} segments: missing segment {s!r}; define it in [segments]"
                 )

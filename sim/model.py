@@ -374,7 +374,9 @@ def _assemble(
         dt = ctx.number(model_table["dt"], "[model]", "dt")
         if dt <= 0:
             raise ctx.fail("[model]", f"key 'dt' must be > 0 s, not {dt}")
-    if "tempo" in model_table and model_table["tempo"] not in params:
+    if "tempo" in model_table and (
+        not isinstance(model_table["tempo"], str) or model_table["tempo"] not in params
+    ):
         raise ctx.fail(
             "[model]",
             f"key 'tempo' must name a [params] entry (the BPM --tempo sets), not "
@@ -615,7 +617,7 @@ def _read_links(ctx: _Context, raw: Any) -> list[_Link]:
         if not isinstance(table, dict):
             raise ctx.fail(where, "must be a table")
         kind = table.get("kind")
-        if kind not in _LINK_KEYS:
+        if not isinstance(kind, str) or kind not in _LINK_KEYS:
             raise ctx.fail(
                 where, f"key 'kind' must be one of {', '.join(LINK_KINDS)}, not {kind!r}"
             )

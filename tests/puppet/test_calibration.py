@@ -97,6 +97,7 @@ def test_save_is_atomic_and_keeps_the_old_file(tmp_path):
         (lambda t: t.replace("[calibration]", "[calibratio]", 1), "unknown top-level key"),
         (lambda t: t.replace("[calibration]", "[calibration", 1), "not valid TOML"),
         (lambda t: "joint = [1, 2]\n" + t[: t.index("[[joint]]")], "[[joint]] #1 must be a table"),
+        (lambda t: t.replace("max_rad = 0.9", "max_rad = 1e308", 1), "cannot be servo ticks"),
     ],
 )
 def test_bad_calibration_one_clear_line(tmp_path, dancer, edit, message):

@@ -56,6 +56,14 @@ BAD = {
         lambda t: t.replace("rest = 0.4\n", "rest = 0.4\nspeed = 3\n", 1),
         r"unknown key 'speed'",
     ),
+    "a limb kind that is not a word": (
+        lambda t: t.replace('kind = "leg"', 'kind = ["leg"]', 1),
+        r"kind \['leg'\] must be one of",
+    ),
+    "a limb joint that is not a name": (
+        lambda t: t.replace('joints = ["hip_yaw_l"', 'joints = [["hip_yaw_l"]', 1),
+        r"unknown joint \['hip_yaw_l'\]",
+    ),
     "joints that are not tables": (
         lambda t: "joint = [1, 2]\n" + t[: t.index("[[joint]]")],
         r"\[\[joint\]\] #1 must be a table",

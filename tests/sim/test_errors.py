@@ -45,6 +45,8 @@ CASES = [
         ["[[link]] #1", "'ankor'", "not a particle"],
     ),
     ("unknown link kind", ('kind = "spring"', 'kind = "sprung"'), ["[[link]] #1", "'kind'"]),
+    ("link kind a list", ('kind = "spring"', 'kind = ["spring"]'), ["[[link]] #1", "'kind'"]),
+    ("tempo a list", ('name = "sway"', 'name = "sway"\ntempo = ["k"]'), ["[model]", "'tempo'"]),
     ("unknown table", ("[landmarks]", "[landmark]"), ["'landmark'", "unknown"]),
     ("missing dt", ("dt = 0.001", ""), ["[model]", "'dt' is missing"]),
     ("negative stiffness", ('stiffness = "k"', "stiffness = -1.0"), ["'stiffness'", ">= 0"]),
