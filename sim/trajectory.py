@@ -273,8 +273,13 @@ def _load_npz(path: Path) -> Trajectory:
         raise ModelError(f"{path}: not a readable NPZ file ({exc})") from None
     meta = _parse_meta(path, str(arrays["meta"]))
     names = tuple(str(n) for n in arrays["names"])
-    t = np.asarray(arrays["t"], dtype=float)
-    positions = np.asarray(arrays["positions"], dtype=float)
+    numbers = {}
+    for key in ("t", "positions", "kinetic", "potential", "total"):
+        try:
+            numbers[key] = np.asarray(arrays[key], dtype=float)
+        except (TypeError, ValueError):
+            raise ModelError(f"{path}: array '{key}' holds no numbers") from None
+    t, positions = numbers["t"], numbers["positions"]
     frames = len(t)
     if positions.shape != (frames, len(names), 3):
         raise ModelError(
@@ -289,9 +294,9 @@ def _load_npz(path: Path) -> Trajectory:
         t=t,
         names=names,
         positions=positions,
-        kinetic=np.asarray(arrays["kinetic"], dtype=float),
-        potential=np.asarray(arrays["potential"], dtype=float),
-        total=np.asarray(arrays["total"], dtype=float),
+        kinetic=numbers["kinetic"],
+        potential=numbers["potential"],
+        total=numbers["total"],
         landmarks=landmarks,
         meta=meta,
     )

@@ -81,6 +81,10 @@ def test_malformed_files_are_refused_naming_the_file(trajectory, tmp_path):
         Trajectory.load(tmp_path / "bad.npz")
     with pytest.raises(ModelError, match="suffix"):
         Trajectory.load(tmp_path / "x.json")
+    arrays = dict(np.load(trajectory.save(tmp_path / "good.npz"), allow_pickle=False))
+    np.savez(tmp_path / "words.npz", **{**arrays, "t": np.array(["a"] * len(arrays["t"]))})
+    with pytest.raises(ModelError, match=r"words\.npz: array 't' holds no numbers"):
+        Trajectory.load(tmp_path / "words.npz")
 
 
 def test_saving_never_damages_an_existing_file(trajectory, tmp_path, monkeypatch):
