@@ -15,6 +15,7 @@ import sys
 from hardware.emulator import parse_faults, parse_servos
 from hardware.emulator.server import BusServer, install_stop_signals, raise_priority
 from hardware.emulator.specs import ServoSpec
+from hardware.errors import HardwareError
 
 NAME = "emulate"
 HELP = "serve an emulated Dynamixel bus on a pty (prints 'port: <device>' first)"
@@ -76,6 +77,10 @@ def default_servos(calibration: str | None) -> list[ServoSpec]:
 
 
 def run(args: argparse.Namespace) -> int:
+    if args.servos and args.calibration:
+        raise HardwareError(
+            "--calibration sets up the default puppet's servos, --servos names others: give one"
+        )
     servos = parse_servos(args.servos) if args.servos else default_servos(args.calibration)
     server = BusServer(
         servos,

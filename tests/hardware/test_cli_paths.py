@@ -54,3 +54,11 @@ def test_a_stale_link_is_replaced_and_only_our_own_link_is_removed(tmp_path):
     link.write_text(PRECIOUS)
     server.close()
     assert link.read_text() == PRECIOUS
+
+
+def test_servos_and_calibration_together_are_refused(tmp_path, capsys):
+    cal = tmp_path / "cal.toml"
+    status = main(["emulate", "--servos", "1:XL330-M288", "--calibration", str(cal)])
+    err = capsys.readouterr().err
+    assert status == 2 and "--calibration" in err and "--servos" in err
+    assert len(err.strip().splitlines()) == 1
