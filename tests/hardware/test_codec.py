@@ -198,6 +198,8 @@ def test_profile_plan_reaches_target_in_predicted_time():
     vmax, amax = 3000.0, 10000.0
     prof = Profile(plan(0.0, 0.0, 0.0, 1500.0, vmax, amax), 1500.0, 3)
     assert prof.end_time == pytest.approx(trapezoid_time(1500, vmax, amax))
+    assert prof.end_time == pytest.approx(1500 / vmax + vmax / amax)  # cruise: d/v + v/a
+    assert trapezoid_time(400, vmax, amax) == pytest.approx(2 * (400 / amax) ** 0.5)  # triangle
     p_mid, v_mid, done = prof.at(prof.end_time / 2)
     assert p_mid == pytest.approx(750.0) and v_mid == pytest.approx(vmax) and not done
     assert prof.at(prof.end_time) == (1500.0, 0.0, True)

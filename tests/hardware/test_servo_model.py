@@ -50,6 +50,11 @@ def test_move_takes_the_time_the_profile_predicts(bus, c, until):
     goal = start + 1024
     vmax, amax = 200 * VELOCITY_UNIT, 50 * ACCEL_UNIT
     predicted = trapezoid_time(1024, vmax, amax)
+    # the same prediction from the e-Manual alone (0.229 rpm and 214.577 rev/min^2 units,
+    # 4096 ticks a turn; 1024 ticks is long enough to cruise): the model's units are right
+    v_manual, a_manual = 200 * 0.229 * 4096 / 60, 50 * 214.577 * 4096 / 3600
+    assert v_manual**2 / a_manual < 1024
+    assert predicted == pytest.approx(1024 / v_manual + v_manual / a_manual, rel=1e-9)
     assert c.ph.write4ByteTxRx(c.port, 1, 116, goal) == (COMM_SUCCESS, 0)
     t_goal = bus.history(1, "goal_position")[-1][0]  # emulator clock = our monotonic clock
     profile = Profile(plan(t_goal, start, 0.0, goal, vmax, amax), goal, 3)
