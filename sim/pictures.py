@@ -300,8 +300,8 @@ def animate(
     ax.grid(alpha=0.3)
     ax.set_title(f"{trajectory.meta.get('model', 'model')}: {title}", fontsize=9)
     (link_lines,) = ax.plot([], [], "-", color="tab:blue", lw=1.2, alpha=0.7)
-    (dots,) = ax.plot([], [], "o", color="tab:red", ms=5)
-    ax.plot(pos[0, still, h], pos[0, still, v], "s", color="0.6", ms=4)
+    (dots,) = ax.plot([], [], "o", color="tab:red", ms=5, zorder=3)  # over fixed points
+    ax.plot(pos[0, still, h], pos[0, still, v], "s", color="0.6", ms=4, zorder=1)
     (extra,) = ax.plot([], [], "-", color="k", lw=2.0)
     clock = ax.text(0.02, 0.96, "", transform=ax.transAxes, fontsize=8, va="top")
 
