@@ -262,6 +262,7 @@ class Simulation:
             "quality": list(model.quality),
             "view": model.view,
             "links": link_pairs(model),
+            "fixed": [int(k) for k in np.flatnonzero(model.fixed)],
         }
         return Trajectory(
             t=t,

@@ -209,7 +209,7 @@ class Framing:
     lo: np.ndarray  # (2,) m
     hi: np.ndarray  # (2,) m
     pad: float  # m
-    still: np.ndarray  # (N,) bool: fixed points (and what never moved)
+    still: np.ndarray  # (N,) bool: fixed points (for old trajectories: what never moved)
     framed: np.ndarray  # (N,) bool: particles the box is made to hold
     inside: np.ndarray  # (N,) bool: particles inside the box at the start
     shift: np.ndarray  # (2,) m, added to the overlay's picture coordinates
@@ -218,6 +218,17 @@ class Framing:
     def keeps(self, k: int) -> bool:
         """Is particle `k` worth drawing a link to (framed, or in view anyway)?"""
         return bool(self.framed[k] or self.inside[k])
+
+
+def _fixed_mask(trajectory: Trajectory) -> np.ndarray:
+    """(N,) bool: the model's fixed points from the metadata, else what never moved."""
+    n = len(trajectory.names)
+    stored = trajectory.meta.get("fixed")
+    if isinstance(stored, list) and all(isinstance(k, int) and 0 <= k < n for k in stored):
+        mask = np.zeros(n, dtype=bool)
+        mask[stored] = True
+        return mask
+    return np.ptp(trajectory.positions, axis=0).max(axis=1) == 0.0
 
 
 def framing(
@@ -232,7 +243,7 @@ def framing(
     the horizontal axis if `beside`), so that nothing drawn is clipped."""
     h, v, _ = VIEWS[view]
     pos = trajectory.positions
-    still = np.ptp(pos, axis=0).max(axis=1) == 0.0
+    still = _fixed_mask(trajectory)
     framed = ~still | np.isin(np.arange(len(trajectory.names)), list(_shown(trajectory).values()))
     lo = pos[:, framed][:, :, [h, v]].min(axis=(0, 1))
     hi = pos[:, framed][:, :, [h, v]].max(axis=(0, 1))

@@ -73,6 +73,11 @@ def test_view_and_links_survive_a_saved_trajectory(write_model, tmp_path, suffix
     assert back.meta["view"] == "front"
     assert pictures.choose_view(back) == "front"  # though the particles move in x-z
     assert pictures.links_of(back) == sorted(expected)
+    assert back.meta["fixed"] == [2]  # the wall
+    back.positions[:, 0] = back.positions[0, 0]  # a free mass that happens to stay put ...
+    frames = list(range(len(back)))
+    # ... is still a free mass in the pictures (a red dot, not a fixed point's square)
+    assert pictures.framing(back, "side", frames).still.tolist() == [False, False, True]
 
 
 def test_without_a_view_the_plane_follows_the_motion(write_model):
