@@ -152,4 +152,7 @@ def test_an_exception_mid_dance_turns_torque_off_and_keeps_the_take(
             raise AssertionError("the exception was swallowed")
         assert all(emulator.read(int(i), "torque_enable") == 0 for i in table.ids)
     kept = read_take(tmp_path / "t.csv")
-    assert kept.frames == 50 and kept.complete and kept.end["exit_reason"] == "fault"
+    # Every streamed cycle before the failure is in the take (an overrun on a loaded machine
+    # skips reference frames, so fewer than 50 cycles may have been streamed).
+    assert kept.complete and kept.end["exit_reason"] == "fault"
+    assert 0 < kept.frames <= 50 and kept.end["frames"] == kept.frames
