@@ -29,6 +29,8 @@ TICKS_PER_TURN = 4096
 TICKS_PER_RAD = TICKS_PER_TURN / (2.0 * math.pi)
 RAD_PER_TICK = 1.0 / TICKS_PER_RAD
 POSITION_MODE_TICKS = (0, TICKS_PER_TURN - 1)  # Goal Position range in Operating Mode 3
+# A goal less than half a tick beyond a limit rounds to the limit's own tick: not a clamp.
+CLAMP_TOLERANCE_RAD = 0.5 * RAD_PER_TICK + 1e-9
 MAX_SERVO_ID = 252  # Protocol 2.0: 253 (0xFD) is a header byte and 254 is broadcast
 
 
@@ -72,9 +74,16 @@ class JointServo:
 
     @property
     def limit_ticks(self) -> tuple[int, int]:
-        """(low, high) ticks of the calibrated limits, whatever the direction."""
-        a, b = self.to_ticks(self.min_rad), self.to_ticks(self.max_rad)
-        return (a, b) if a <= b else (b, a)
+        """(low, high) ticks of the calibrated limits, whatever the direction.
+
+        Rounded *inward* (low up, high down): the nearest tick of a limit can lie up to half
+        a tick outside it, and nothing may reach the wire outside the calibrated limits. A
+        limit that falls on a whole tick (within 1e-6 tick) keeps that tick.
+        """
+        a = self.zero_ticks + self.direction * self.min_rad * TICKS_PER_RAD
+        b = self.zero_ticks + self.direction * self.max_rad * TICKS_PER_RAD
+        low, high = (a, b) if a <= b else (b, a)
+        return math.ceil(low - 1e-6), math.floor(high + 1e-6)
 
     def check_position_mode(self) -> None:
         """Position mode only accepts 0..4095: say what to change when the limits don't fit."""
@@ -142,8 +151,13 @@ class JointTable:
         if rad.shape != (len(self),):
             raise HardwareError(f"goal has shape {rad.shape}; expected ({len(self)},) joints")
         clamped = np.clip(rad, self.min_rad, self.max_rad)
-        mask = (clamped != rad) & ~np.isnan(rad)
-        return clamped, mask
+        # Counted only when the goal was really outside: a goal read back from ticks (a
+        # take's goals are what was sent) can sit up to half a tick beyond the limit in
+        # radians (takes made before the limits were rounded inward); that is no clamp.
+        outside = (rad < self.min_rad - CLAMP_TOLERANCE_RAD) | (
+            rad > self.max_rad + CLAMP_TOLERANCE_RAD
+        )
+        return clamped, outside
 
     def max_step(self, period_s: float) -> np.ndarray:
         """Largest goal change per cycle (rad): each joint's max speed times the period."""
@@ -152,7 +166,11 @@ class JointTable:
     def step_limit(
         self, goal: np.ndarray, previous: np.ndarray, period_s: float
     ) -> tuple[np.ndarray, np.ndarray]:
-        """Limit each goal's change from ``previous`` to one period at max speed.
+        """Limit each goal's change from ``previous`` to ``period_s`` at max speed.
+
+        ``period_s`` is the time the servo has had since the previous goal (the caller
+        passes the time since the previous cycle, capped, so a loop that skipped deadlines
+        lets the joint catch up at its max speed but never allows a jump).
 
         Design choice: a jump is not sent; the joint moves toward the target at its maximum
         speed instead (and the mask reports it), so a stream that jumps catches up within a

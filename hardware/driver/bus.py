@@ -14,12 +14,16 @@ owns the policy, like python-can's bus base class:
   ping to name a silent servo when nothing else tells (and a plain read next cycle);
   chains longer than the SDK's 1024-byte packets (202 servos a write, 127 a fast read)
   are sent in chunks;
-- step limit design: a jump is not refused outright but cut to one period at the joint's
-  max speed (counted, flagged in the result), so the joint catches up over a few cycles;
+- step limit design: a jump is not refused outright but cut to the joint's max speed over
+  the time since the previous cycle (at least one period, at most `STEP_CATCH_UP_PERIODS`;
+  counted, flagged in the result), so the joint catches up over a few cycles, also after
+  the loop skipped deadlines;
 - the Alert bit in any status -> Hardware Error Status is read once and reported by joint
   name; recovery (REBOOT, re-configure, torque on) only when asked;
 - torque as a context manager that always ends with torque off (or a requested hold), the
-  Bus Watchdog armed while streaming so a dead host stops the servos;
+  Bus Watchdog armed while streaming so a dead host stops the servos; servos the caller
+  declared faulted (`declare_faulted`) that the stop cannot reach are reported in
+  `stop_report`, not raised;
 - slow telemetry interleaved one servo per slot inside the budget.
 """
 
@@ -54,6 +58,10 @@ POSITION_LEN = 4
 POSITION_MODE = 3
 WATCHDOG_UNIT_S = 0.02
 WATCHDOG_EXPIRED = 0xFF
+# The step limit allows the travel of the time since the previous cycle, but never more than
+# this many periods: a loop that skipped deadlines catches up at max speed, a long pause
+# (a stall, a breakpoint) does not turn into a jump.
+STEP_CATCH_UP_PERIODS = 3
 # The SDK's packets hold at most 1024 bytes: a SYNC_WRITE of 4-byte goals fits 202 servos,
 # a FAST_SYNC_READ reply of 4-byte positions 127. Longer chains are sent in chunks.
 SDK_PACKET_MAX = 1024
@@ -159,7 +167,8 @@ class ServoBus:
     ``port``/``baud``: the serial device and the servos' line speed. ``joints``: the
     calibration; only these IDs are ever written to. ``rate_hz``: the loop rate the caller
     runs `cycle` at; it sets the per-cycle budget (retries, pings and telemetry only run
-    if they fit in 1/rate_hz) and the step limit (max speed x period). ``retries``: re-reads
+    if they fit in 1/rate_hz) and the step limit (max speed x time since the previous
+    cycle, 1 to `STEP_CATCH_UP_PERIODS` periods). ``retries``: re-reads
     of the servos that did not answer, inside the budget. ``port_factory``: builds the
     `PortHandler` from the device name (default `TimedPortHandler`). ``timeout_margin_s``:
     added to the wire time of every packet timeout (host scheduling, servo processing).
@@ -210,6 +219,8 @@ class ServoBus:
         self._watchdog_armed = False
         self._holding = False
         self._watchdog_s: float | None = None
+        self._declared_faulted: set[int] = set()  # the caller gave up on these (see below)
+        self.stop_report: list[str] = []  # what the last stop could not do, one line each
         self._prev_goal_rad = np.full(len(self.table), np.nan)
         self._last_cycle_t: float | None = None
         self._sync_param_ids = [int(i) for i in self.table.ids]
@@ -468,6 +479,7 @@ class ServoBus:
         """
         self._require_open()
         self._holding = False
+        self.stop_report = []
         try:
             self.set_torque(True)
             if watchdog_s is not None:
@@ -496,17 +508,41 @@ class ServoBus:
         self._watchdog_armed = True
         self._watchdog_s = units * WATCHDOG_UNIT_S
 
+    def declare_faulted(self, joints: Sequence[str]) -> None:
+        """The caller has given up on these joints (silent, or a hardware error).
+
+        The stop sequence still tries to turn their torque off (a servo that went silent
+        may be back), but when it cannot, that is expected: it is reported in
+        `stop_report` and logged, not raised. Failures on any other servo still raise.
+        `recover` clears the declaration of the joints it brings back.
+        """
+        self._declared_faulted.update(self._indices(joints))
+
+    @property
+    def declared_faulted(self) -> list[str]:
+        return [self.table.names[i] for i in sorted(self._declared_faulted)]
+
     @_patient
     def _stop(self, *, hold: bool, raise_errors: bool) -> None:
-        """The stop sequence: torque off (or hold) every calibrated servo, watchdog off."""
+        """The stop sequence: torque off (or hold) every calibrated servo, watchdog off.
+
+        Every problem lands in `stop_report`; with ``raise_errors`` those on servos not
+        declared faulted (`declare_faulted`) raise one `HardwareError` naming them all.
+        """
         self._reset_port()
         problems: list[str] = []
+        expected: list[str] = []
         all_idx = list(range(len(self.table)))
+        faulted = self._declared_faulted
+
+        def note(i: int, problem: str) -> None:
+            (expected if i in faulted else problems).append(problem)
+
         if not hold:
             for i in all_idx:
                 problem = self._write(i, "torque_enable", 0, tries=3)
                 if problem:
-                    problems.append(problem)
+                    note(i, problem)
                 else:
                     self._torque_on[i] = False
         else:
@@ -515,8 +551,11 @@ class ServoBus:
             for i in all_idx:
                 problem = self._write(i, "bus_watchdog", 0, tries=3)
                 if problem and hold:
-                    problems.append(problem)
+                    note(i, problem)
             self._watchdog_armed = False
+        self.stop_report = [f"{p} (declared faulted)" for p in expected] + problems
+        if expected:
+            log.warning("stop: " + "; ".join(self.stop_report[: len(expected)]))
         if problems:
             message = "stop: " + "; ".join(problems)
             if raise_errors:
@@ -634,6 +673,7 @@ class ServoBus:
                 continue
             self._torque_on[i] = False
             self._hw_errors.pop(i, None)
+            self._declared_faulted.discard(i)
         if problems:
             raise HardwareError("; ".join(problems))
         deadline = _now() + 2.0
@@ -691,6 +731,11 @@ class ServoBus:
         if last is not None and wd and t0 - last > wd:
             failures.extend(self._check_watchdog(t0 - last))
         self._last_cycle_t = t0
+        # The servo has had the time since the previous cycle to travel, at least one
+        # period, at most STEP_CATCH_UP_PERIODS (see there).
+        step_s = self.period_s
+        if last is not None:
+            step_s = min(max(t0 - last, self.period_s), STEP_CATCH_UP_PERIODS * self.period_s)
 
         goal = np.array(goal_rad, dtype=np.float64, copy=True)
         if goal.shape != (n,):
@@ -704,7 +749,7 @@ class ServoBus:
                 c["invalid_goals"][names[i]] += 1
                 failures.append(f"{self.table.label(i)}: goal not finite, previous goal kept")
         goal, clamped = self.table.clamp(goal)
-        goal, step_limited = self.table.step_limit(goal, self._prev_goal_rad, self.period_s)
+        goal, step_limited = self.table.step_limit(goal, self._prev_goal_rad, step_s)
         ticks = np.clip(self.table.to_ticks(goal), self.table.min_ticks, self.table.max_ticks)
         self._prev_goal_rad = goal
         for i in np.flatnonzero(clamped):

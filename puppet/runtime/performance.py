@@ -196,6 +196,7 @@ class Performance:
         self._silent = np.where(unread, self._silent + 1, 0)
         hw = hardware_error_names(getattr(result, "hardware_errors", None))
         new: list[str] = []
+        declared: list[str] = []
         for i, n in enumerate(names):
             if self._faulted[i]:
                 continue
@@ -212,8 +213,13 @@ class Performance:
                 continue
             self._faulted[i] = True
             self.stats.faulted_joints.append(n)
+            declared.append(n)
         if not new:
             return
+        # The driver's stop then reports (not raises) what it cannot do on these servos.
+        declare = getattr(self.bus, "declare_faulted", None)
+        if declare is not None:
+            declare(declared)
         message = "; ".join(new)
         previous = self.stats.fault
         self.stats.fault = message if previous is None else f"{previous}; {message}"
@@ -330,20 +336,15 @@ class Performance:
         except EmergencyStop:
             stats.exit_reason = "interrupted"
             stats.fault = stats.fault or "second Ctrl+C: torque turned off at once"
-        except HardwareError as exc:
-            # The stop sequence could not reach a servo. Expected for a servo that already
-            # faulted (unplugged, shut down): say so and keep the outcome. Anything else is
-            # a stop that failed on a healthy servo, which the user must hear about.
-            labels = [self.table.label(i) for i in np.flatnonzero(self._faulted)]
-            problems = str(exc).removeprefix("stop: ").split("; ")
-            if not labels or not all(any(lb in p for lb in labels) for p in problems):
-                self._failed(exc)
-                raise
-            stats.fault = f"{stats.fault}; {exc}" if stats.fault else str(exc)
         except Exception as exc:
+            # Includes a stop that could not reach a servo not declared faulted: the user
+            # must hear about a healthy servo that may still have torque.
             self._failed(exc)
             raise
         finally:
+            # What the stop could not do on servos already declared faulted (unplugged, shut
+            # down): expected, reported in the stats, not raised (`ServoBus.declare_faulted`).
+            stats.stop_report = list(getattr(self.bus, "stop_report", None) or [])
             with contextlib.suppress(Exception):
                 self.source.close()
             clamps = self.source.ik_clamps

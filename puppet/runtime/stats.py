@@ -43,6 +43,7 @@ class RunStats:
     fault: str | None = None
     hardware_errors: list[dict[str, Any]] = field(default_factory=list)
     faulted_joints: list[str] = field(default_factory=list)
+    stop_report: list[str] = field(default_factory=list)
     _late_us: list[float] = field(default_factory=list)
     _clamps: np.ndarray | None = None
     _ik_clamps: np.ndarray | None = None
@@ -133,9 +134,20 @@ class RunStats:
         return float(np.percentile(np.asarray(self._late_us), q))
 
     @property
-    def clamps(self) -> dict[str, int]:
+    def clamps_limit(self) -> dict[str, int]:
+        """Goals the driver clamped to the calibrated limits, per joint (cycles)."""
         assert self._clamps is not None
         return {j: int(c) for j, c in zip(self.joints, self._clamps, strict=True)}
+
+    @property
+    def clamps(self) -> dict[str, int]:
+        """Every clamp per joint: the IK mapper's (limit or unreachable target) plus the
+        driver's (calibrated limits). Kept apart in `clamps_ik` and `clamps_limit`: the
+        first says the reference asks for more than the puppet can do, the second that a
+        goal reached the driver outside the calibration (a take or calibration mismatch)."""
+        assert self._clamps is not None and self._ik_clamps is not None
+        total = self._clamps + self._ik_clamps
+        return {j: int(c) for j, c in zip(self.joints, total, strict=True)}
 
     @property
     def missed_reads(self) -> dict[str, int]:
@@ -149,7 +161,7 @@ class RunStats:
         return {j: int(c) for j, c in zip(self.joints, self._step_limits, strict=True)}
 
     @property
-    def ik_clamps(self) -> dict[str, int]:
+    def clamps_ik(self) -> dict[str, int]:
         assert self._ik_clamps is not None
         return {j: int(c) for j, c in zip(self.joints, self._ik_clamps, strict=True)}
 
@@ -175,12 +187,14 @@ class RunStats:
             "write_failures": self.write_failures,
             "retries": self.retries,
             "clamps": self.clamps,
+            "clamps_ik": self.clamps_ik,
+            "clamps_limit": self.clamps_limit,
             "clamps_total": int(sum(self.clamps.values())),
             "step_limits": self.step_limits,
-            "ik_clamps": self.ik_clamps,
             "tracking_error_rad_max": round(self.tracking_error_rad_max, 6),
             "hardware_errors": list(self.hardware_errors),
             "faulted_joints": list(self.faulted_joints),
+            "stop_report": list(self.stop_report),
             "exit_reason": self.exit_reason,
             "fault": self.fault,
             "ramp_in_frames": self.ramp_in_frames,

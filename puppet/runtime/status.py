@@ -87,22 +87,31 @@ def format_status(stats: RunStats, phase: str, telemetry: dict[str, Any] | None 
 def format_summary(stats: RunStats) -> str:
     """A few lines for the end of a performance."""
     d = stats.to_dict()
-    clamped = {j: c for j, c in d["clamps"].items() if c}
+    ik, limit = sum(d["clamps_ik"].values()), sum(d["clamps_limit"].values())
+    clamped = sorted(((c, j) for j, c in d["clamps"].items() if c), reverse=True)
+    worst = ", ".join(f"{j} {c}" for c, j in clamped[:4]) + (", ..." if len(clamped) > 4 else "")
+    overruns = f"{d['overruns']} overruns"
+    if d["overruns"]:
+        # Why frames can fall short of duration x rate: a missed deadline is skipped (the
+        # reference stays in step with the clock), never made up in a burst.
+        overruns += " (missed deadlines, skipped)"
     lines = [
         f"{d['exit_reason']}: {d['frames']} frames in {d['duration_s']:.2f} s "
         f"({d['rate_hz_achieved']:.1f} of {d['rate_hz_target']:g} Hz), "
-        f"jitter p50 {d['jitter_us_p50']:.0f} us p99 {d['jitter_us_p99']:.0f} us, "
-        f"{d['overruns']} overruns",
+        f"jitter p50 {d['jitter_us_p50']:.0f} us p99 {d['jitter_us_p99']:.0f} us, " + overruns,
         f"read failures {d['read_failures']}, retries {d['retries']}, "
         f"tracking error max {d['tracking_error_rad_max']:.4f} rad, "
-        f"clamps {d['clamps_total']}"
-        + (" (" + ", ".join(f"{j} {c}" for j, c in clamped.items()) + ")" if clamped else ""),
+        f"clamps {d['clamps_total']} (ik {ik}, limits {limit})"
+        + (f": {worst}" if clamped else "")
+        + f", step limits {sum(d['step_limits'].values())}",
     ]
     if d["hardware_errors"]:
         lines.append(
             "hardware errors: "
             + "; ".join(f"{e['joint']} (id {e['id']}): {e['error']}" for e in d["hardware_errors"])
         )
+    if d["stop_report"]:
+        lines.append("stop: " + "; ".join(d["stop_report"]))
     if d["fault"]:
         lines.append(f"fault: {d['fault']}")
     return "\n".join(lines)

@@ -25,8 +25,34 @@ def test_ticks_round_trip_both_directions():
 def test_limit_ticks_sorted_for_reversed_joint():
     j = joint(direction=-1, lo=-0.5, hi=1.0)
     low, high = j.limit_ticks
-    assert low == round(2048 - 1.0 * TICKS_PER_RAD)
-    assert high == round(2048 + 0.5 * TICKS_PER_RAD)
+    # rounded inward: 2048 - 651.9 -> 1397 (not the nearest 1396), 2048 + 325.9 -> 2373
+    assert low == math.ceil(2048 - 1.0 * TICKS_PER_RAD) == 1397
+    assert high == math.floor(2048 + 0.5 * TICKS_PER_RAD) == 2373
+
+
+def test_limit_ticks_never_lie_outside_the_calibrated_limits():
+    for d in (1, -1):
+        for lo, hi in ((-0.5, 0.9), (-1.2, 1.0), (0.3, 2.2), (-0.3, 2.8)):
+            j = joint(direction=d, lo=lo, hi=hi)
+            low, high = j.limit_ticks
+            angles = sorted((j.to_rad(low), j.to_rad(high)))
+            assert lo <= angles[0] and angles[1] <= hi
+            assert angles[0] - lo < 1 / TICKS_PER_RAD and hi - angles[1] < 1 / TICKS_PER_RAD
+    # a limit on a whole tick keeps that tick
+    j = joint(lo=joint().to_rad(1500), hi=joint().to_rad(2600))
+    assert j.limit_ticks == (1500, 2600)
+
+
+def test_goals_read_back_from_limit_ticks_are_not_counted_as_clamps():
+    """A take's goals are what was sent: on a limit tick, a fraction of a tick past the
+    limit in radians (older takes). Replaying them sends the same ticks: no clamp."""
+    table = JointTable([joint("a", 1, lo=-0.5, hi=0.9)])
+    nearest = table.joints[0].to_rad(round(2048 - 0.5 * TICKS_PER_RAD))  # -0.500078 rad
+    assert nearest < -0.5
+    clamped, mask = table.clamp(np.array([nearest]))
+    assert clamped[0] == -0.5 and not mask[0]
+    clamped, mask = table.clamp(np.array([-0.5 - 1.0 / TICKS_PER_RAD]))  # a whole tick out
+    assert clamped[0] == -0.5 and mask[0]
 
 
 @pytest.mark.parametrize(

@@ -138,3 +138,81 @@ def test_host_pause_longer_than_watchdog_is_reported_and_recoverable(kit):
             time.sleep(0.005)
         assert np.allclose(r.present_rad, target, atol=0.01)
         assert r.hardware_errors == {}
+
+
+def test_stop_reports_a_declared_faulted_servo_instead_of_raising(kit):
+    """Runtime request 2: a servo the caller gave up on (unplugged) cannot be reached by
+    the stop; that is reported in `stop_report`, not raised. Undeclared, it still raises."""
+    from hardware.errors import HardwareError
+
+    joints = kit.make_joints(range(1, 4))
+    ids = [j.servo_id for j in joints]
+    with kit.emulated(kit.specs_for(joints)) as emu, kit.servo_bus(emu.port, joints) as bus:
+        bus.verify()
+        bus.configure()
+        # Not declared: the stop names the servo it could not turn off, and still turned
+        # off the others.
+        with pytest.raises(HardwareError, match=r"stop: servo 2 \(j2\)"), bus.torque():
+            bus.cycle(np.zeros(3))
+            emu.inject(2, "unplug")
+        assert [emu.read(i, "torque_enable") for i in (1, 3)] == [0, 0]
+        assert len(bus.stop_report) == 1 and "servo 2 (j2)" in bus.stop_report[0]
+        emu.inject(2, "replug")
+        bus.configure()
+        # Declared faulted: the same stop is a report, and the context exits cleanly.
+        with bus.torque(watchdog_s=0.5):
+            bus.cycle(np.zeros(3))
+            emu.inject(2, "unplug")
+            bus.declare_faulted(["j2"])
+        assert bus.declared_faulted == ["j2"]
+        assert len(bus.stop_report) == 1
+        assert "servo 2 (j2)" in bus.stop_report[0]
+        assert "declared faulted" in bus.stop_report[0]
+        assert torques(emu, [1, 3]) == [0, 0]
+        assert [emu.read(i, "bus_watchdog") for i in (1, 3)] == [0, 0]
+        # A servo not declared that cannot be stopped still raises, beside a declared one.
+        emu.inject(2, "replug")
+        bus.configure()
+        with pytest.raises(HardwareError) as err, bus.torque(watchdog_s=0.5):
+            bus.cycle(np.zeros(3))
+            emu.inject(2, "unplug")
+            emu.inject(3, "unplug")
+        assert "servo 3 (j3)" in str(err.value) and "servo 2" not in str(err.value)
+        assert len(bus.stop_report) == 2 and "declared faulted" in bus.stop_report[0]
+        assert torques(emu, [1]) == [0]
+        emu.inject(2, "replug")
+        emu.inject(3, "replug")
+    assert ids == [1, 2, 3]
+
+
+def test_step_limit_allows_the_time_since_the_previous_cycle_capped(kit):
+    """Runtime request 5: after a late cycle the joint may travel max speed x the time it
+    had (so it catches up), never more than STEP_CATCH_UP_PERIODS periods (no jump)."""
+    from hardware.driver.bus import STEP_CATCH_UP_PERIODS
+
+    joints = kit.make_joints([1])  # max 8 rad/s: 0.08 rad per 10 ms period
+    per_period = joints[0].max_speed_rad_s / 100.0
+    tick = 2 * np.pi / 4096
+    with (
+        kit.emulated(kit.specs_for(joints)) as emu,
+        kit.streaming(emu.port, joints, rate_hz=100.0, watchdog_s=1.0) as bus,
+    ):
+        table = bus.table
+
+        def step(target: float) -> tuple[float, bool]:
+            before = bus._prev_goal_rad[0]
+            r = bus.cycle(np.array([target]))
+            return float(table.to_rad(r.goal_ticks)[0] - before), bool(r.step_limited[0])
+
+        assert step(0.0)[0] == pytest.approx(0.0, abs=tick)
+        time.sleep(0.025)  # 2.5 periods (or more, on a loaded machine)
+        moved, limited = step(1.0)
+        assert limited
+        assert 2.5 * per_period - tick <= moved <= STEP_CATCH_UP_PERIODS * per_period + tick
+        time.sleep(0.3)  # 30 periods: capped, no jump
+        moved, limited = step(1.0)
+        assert limited
+        assert moved == pytest.approx(STEP_CATCH_UP_PERIODS * per_period, abs=tick)
+        # back to back: at least one period's travel, however fast the caller cycles
+        moved, limited = step(1.0)
+        assert limited and per_period - tick <= moved <= STEP_CATCH_UP_PERIODS * per_period

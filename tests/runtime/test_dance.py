@@ -19,6 +19,21 @@ def _dance(rt, emu, tmp_path: Path, *extra: str, duration: str = "2") -> tuple[i
     return main(argv), take, stats
 
 
+def _ik_clamps_of(model: str, calibrated, joints, frames: int) -> dict[str, int]:
+    """The IK clamps of the same dance mapped on its own, frame by frame."""
+    from puppet.ik import IKMapper
+    from puppet.runtime.sources import LiveSimulationSource
+    from sim.engine import Simulation
+    from sim.model import load_model
+
+    source = LiveSimulationSource(
+        Simulation(load_model(model)), IKMapper(calibrated[0]), list(joints), 100.0
+    )
+    for _ in range(frames):
+        source.next()
+    return dict(zip(joints, (int(c) for c in source.ik_clamps), strict=True))
+
+
 def test_dance_records_every_frame_and_the_servos_followed(
     rt, emulator, table, calibrated, tmp_path
 ) -> None:
@@ -37,6 +52,16 @@ def test_dance_records_every_frame_and_the_servos_followed(
     for key in ("jitter_us_p50", "jitter_us_p99", "overruns", "clamps", "hardware_errors"):
         assert key in stats
     assert set(stats["clamps"]) == set(take.joints)
+    # Clamps: the IK mapper's and the driver's limits, apart and summed (puppet request 3).
+    for j in take.joints:
+        assert stats["clamps"][j] == stats["clamps_ik"][j] + stats["clamps_limit"][j]
+    assert stats["clamps_total"] == sum(stats["clamps"].values())
+    alone = _ik_clamps_of(rt.DANCE, calibrated, take.joints, frames=200)
+    assert sum(alone.values()) > 0  # the dance does ask for more than the puppet can do
+    for j in take.joints:  # skipped deadlines (overruns) are frames never mapped
+        assert stats["clamps_ik"][j] <= alone[j]
+        if stats["overruns"] == 0:
+            assert stats["clamps_ik"][j] == alone[j]
     assert take.meta["source"]["model"] == rt.DANCE and take.meta["puppet"] == "dancer"
     # The dance moved: goals vary over the take.
     assert np.ptp(take.goal, axis=0).max() > 0.05

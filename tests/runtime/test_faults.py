@@ -99,6 +99,10 @@ def test_unplugged_servo_stops_the_puppet_or_keeps_going(rt, emulator, calibrate
     assert take.frames == d["frames"] < 600
     assert np.isnan(take.present[-5:, elbow]).all()
     assert d["missed_reads"]["elbow_r"] >= 25  # 0.25 s of silence at 100 Hz
+    # The stop could not reach the unplugged servo: reported, not raised (runtime request
+    # 2); every other servo's torque is off.
+    assert len(d["stop_report"]) == 1 and "elbow_r" in d["stop_report"][0]
+    assert all(emulator.read(int(i), "torque_enable") == 0 for i in np.delete(table.ids, elbow))
 
 
 def test_keep_going_dances_on_without_the_unplugged_servo(
@@ -152,7 +156,9 @@ def test_an_exception_mid_dance_turns_torque_off_and_keeps_the_take(
             raise AssertionError("the exception was swallowed")
         assert all(emulator.read(int(i), "torque_enable") == 0 for i in table.ids)
     kept = read_take(tmp_path / "t.csv")
-    # Every streamed cycle before the failure is in the take (an overrun on a loaded machine
-    # skips reference frames, so fewer than 50 cycles may have been streamed).
+    # Every streamed cycle before the failure is in the take: 50 reference frames were
+    # asked for, and deadlines skipped under load are frames the source stepped over
+    # (counted as overruns), never rows lost from the take.
     assert kept.complete and kept.end["exit_reason"] == "fault"
-    assert 0 < kept.frames <= 50 and kept.end["frames"] == kept.frames
+    assert kept.frames + perf.stats.overruns == 50 and kept.frames >= 25
+    assert kept.end["frames"] == kept.frames == perf.stats.frames

@@ -36,6 +36,12 @@ def test_figures(tmp_path) -> None:
     assert d["jitter_us_p50"] == pytest.approx(100.0)
     assert d["jitter_us_max"] == pytest.approx(2000.0)
     assert d["clamps"] == {"a": 4, "b": 0} and d["missed_reads"] == {"a": 1, "b": 0}
+    assert d["clamps_limit"] == {"a": 4, "b": 0} and d["clamps_ik"] == {"a": 0, "b": 0}
+    s.add_ik_clamps(np.array([1, 7]))
+    d = s.to_dict()
+    assert d["clamps_ik"] == {"a": 1, "b": 7} and d["clamps_limit"] == {"a": 4, "b": 0}
+    assert d["clamps"] == {"a": 5, "b": 7} and d["clamps_total"] == 12
+    assert "clamps 12 (ik 8, limits 4): b 7, a 5" in format_summary(s)
     assert d["read_failures"] == 1 and d["tracking_error_rad_max"] == pytest.approx(0.01)
     path = tmp_path / "s.json"
     write_stats(path, s)
