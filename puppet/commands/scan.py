@@ -57,7 +57,8 @@ def run(args: argparse.Namespace) -> int:
         for s in servos:
             print(f"{s.id:>3}  {s.model_name:<12} {s.firmware:>8}  {s.baud:>8}")
     else:
-        print(f"no servos answered on {args.port} at {', '.join(map(str, bauds))} baud")
+        hint = "" if args.all_bauds else "; try --all-bauds (servos at another baud rate)"
+        print(f"no servos answered on {args.port} at {', '.join(map(str, bauds))} baud{hint}")
     if expected is not None:
         problems = mismatch_report(expected, {s.id: s.model_name for s in servos})
         if problems:

@@ -40,15 +40,20 @@ def check_output_paths(args: Any) -> None:
     """Refuse, before anything moves, outputs that cannot be written."""
     if getattr(args, "record", None):
         TakeWriter.check_writable(args.record, getattr(args, "force", False))
-    for name in ("stats", "animate"):
-        value = getattr(args, name, None)
-        if value:
-            p = Path(value)
-            parent = p.parent if str(p.parent) else Path(".")
-            if not parent.is_dir():
-                raise PuppetError(f"--{name} {p}: folder {parent} does not exist")
-            if p.is_dir():
-                raise PuppetError(f"--{name} {p}: is a directory")
+    if getattr(args, "animate", None):
+        # Only GIF is rendered (puppet/runtime/animate.py): refuse anything else before the
+        # dance rather than failing (and leaving a file) after it.
+        from sim.trajectory import check_output_path
+
+        check_output_path(args.animate, "--animate", (".gif",), kind="picture")
+    value = getattr(args, "stats", None)
+    if value:
+        p = Path(value)
+        parent = p.parent if str(p.parent) else Path(".")
+        if not parent.is_dir():
+            raise PuppetError(f"--stats {p}: folder {parent} does not exist")
+        if p.is_dir():
+            raise PuppetError(f"--stats {p}: is a folder; give a file name (.json)")
     record, stats = getattr(args, "record", None), getattr(args, "stats", None)
     if record and stats and Path(record).resolve() == Path(stats).resolve():
         raise PuppetError("--record and --stats name the same file")

@@ -257,6 +257,9 @@ class Performance:
         while not (self.stop.requested or self._fault_stop):
             tick = schedule.wait()
             if start_index is None:
+                # Deadlines missed between the ramp in and the first frame belong to neither
+                # the ramp nor the dance's frames; count them with the ramps' overruns.
+                self.stats.ramp_overruns += tick.skipped
                 start_index = tick.index
                 skip = 0
             else:

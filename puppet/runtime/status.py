@@ -95,6 +95,8 @@ def format_summary(stats: RunStats) -> str:
         # Why frames can fall short of duration x rate: a missed deadline is skipped (the
         # reference stays in step with the clock), never made up in a burst.
         overruns += " (missed deadlines, skipped)"
+    if d["ramp_overruns"]:
+        overruns += f", {d['ramp_overruns']} in the ramps"
     lines = [
         f"{d['exit_reason']}: {d['frames']} frames in {d['duration_s']:.2f} s "
         f"({d['rate_hz_achieved']:.1f} of {d['rate_hz_target']:g} Hz), "

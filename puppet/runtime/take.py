@@ -99,12 +99,12 @@ class TakeWriter:
     def check_writable(path: str | os.PathLike[str], force: bool = False) -> None:
         """Fail early (before any motion) when the take cannot be written."""
         p = Path(path)
+        if p.is_dir():  # first: --force would not help, so do not suggest it
+            raise PuppetError(f"{p}: is a folder, not a take file; give a file name (.csv)")
         if p.exists() and not force:
             raise PuppetError(
                 f"{p}: take already exists; choose another name or pass --force to replace it"
             )
-        if p.is_dir():
-            raise PuppetError(f"{p}: is a directory, not a take file")
         parent = p.parent if str(p.parent) else Path(".")
         if not parent.is_dir():
             raise PuppetError(f"{p}: folder {parent} does not exist")

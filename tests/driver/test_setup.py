@@ -155,6 +155,13 @@ def test_cli_scan_prints_table_and_checks_expectation(kit, capsys):
         assert main(["scan", "--port", emu.port, "--expect", "1-3,4:XL430-W250"]) == 2
         err = capsys.readouterr().err.strip().splitlines()
         assert err == ["puppet scan: error: servo 3: missing; servo 4: missing"]
+        # servos at another baud: nothing answers, and the line says what to try
+        assert main(["scan", "--port", emu.port, "--baud", "57600"]) == 1
+        out = capsys.readouterr().out.strip().splitlines()
+        assert out == [
+            f"no servos answered on {emu.port} at 57600 baud; try --all-bauds "
+            "(servos at another baud rate)"
+        ]
 
 
 @pytest.mark.parametrize(

@@ -96,3 +96,22 @@ def test_replay_refuses_to_record_over_its_own_take(capsys, tmp_path, calibrated
     _run(capsys, ["replay", str(take), "--record", str(take), "--force"])
     assert take.read_bytes() == before
     assert json.loads(take.read_text().splitlines()[1][2:])["puppet"] == "dancer"
+
+
+def test_outputs_checked_before_anything_moves(rt, capsys, tmp_path) -> None:
+    """QA findings 1-2: an --animate that is not a .gif, and a folder given as --record,
+    are refused before the dance (no emulator started, nothing written)."""
+    jpg = tmp_path / "x.jpg"
+    err = _run(capsys, ["dance", rt.DANCE, "--duration", "0.5", "--animate", str(jpg)])
+    assert "--animate" in err and ".gif" in err
+    assert not jpg.exists()
+    folder = tmp_path / "d.csv"
+    folder.mkdir()
+    for extra in ([], ["--force"]):
+        err = _run(
+            capsys, ["dance", rt.DANCE, "--duration", "0.5", "--record", str(folder), *extra]
+        )
+        assert "is a folder" in err and "--force" not in err
+    err = _run(capsys, ["record", str(folder), "--teach", "--duration", "0.5"])
+    assert "is a folder" in err
+    assert list(tmp_path.iterdir()) == [folder] and not any(folder.iterdir())

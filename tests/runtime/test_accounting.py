@@ -1,0 +1,83 @@
+"""Frame accounting: why a 10 s dance at 100 Hz can hold fewer than 1000 frames.
+
+A cycle that starts more than a period late skips the deadlines it missed (never a burst of
+catch-up goals): each skipped deadline is one frame fewer in the take, counted as an
+overrun, and the reference steps over it to stay in time. So frames + overruns is always
+duration x rate, and the take's ``t`` column shows the gaps. Stalls are injected here with
+a sleep in the per-cycle hook, so the counts are certain whatever the machine's load.
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+from hardware.driver import ServoBus
+from puppet.ik import IKMapper
+from puppet.runtime.performance import Performance, PerformanceConfig
+from puppet.runtime.sources import LiveSimulationSource
+from puppet.runtime.take import TakeWriter, read_take
+from sim.engine import Simulation
+from sim.model import load_model
+
+
+def _run(rt, emu, calibrated, tmp_path, on_cycle, duration_s=1.0):
+    description, joints, _, _ = calibrated
+    names = [j.name for j in joints]
+    rest = dict(zip(description.joint_names, description.rest, strict=True))
+    with ServoBus(emu.port, 1_000_000, joints, rate_hz=100.0) as bus:
+        bus.verify()
+        bus.configure()
+        source = LiveSimulationSource(
+            Simulation(load_model(rt.DANCE)), IKMapper(description), names, 100.0
+        )
+        take = TakeWriter(tmp_path / "t.csv", names, {"rate_hz": 100.0}).open()
+        perf = Performance(
+            bus,
+            joints,
+            source,
+            np.array([rest[n] for n in names]),
+            PerformanceConfig(rate_hz=100.0, duration_s=duration_s, ramp_speed_rad_s=3.0),
+            take=take,
+            on_cycle=on_cycle,
+        )
+        stats = perf.run()
+    return stats, read_take(tmp_path / "t.csv")
+
+
+def test_a_stall_mid_dance_skips_frames_counted_as_overruns(rt, emulator, calibrated, tmp_path):
+    stalled = []
+
+    def on_cycle(phase, tick, result):
+        if phase == "dance" and tick.index >= 40 and not stalled:
+            stalled.append(tick.index)
+            time.sleep(0.045)  # misses at least 3 deadlines (more on a loaded machine)
+
+    stats, take = _run(rt, emulator, calibrated, tmp_path, on_cycle)
+    d = stats.to_dict()
+    assert d["exit_reason"] == "completed"
+    assert d["overruns"] >= 3
+    assert d["frames"] == take.frames == 100 - d["overruns"]  # 1 s at 100 Hz
+    # The take's t column shows the skipped deadlines as gaps; nothing else is missing.
+    steps = np.rint(np.diff(take.t) * 100).astype(int)
+    assert steps.min() >= 1 and int((steps - 1).sum()) == d["overruns"]
+    assert take.t[-1] <= 0.99 + 1e-9
+    # The reported duration spans the deadlines, so the achieved rate says what was lost.
+    assert abs(d["duration_s"] - (take.t[-1] - take.t[0] + 0.01)) < 1e-6
+    assert d["rate_hz_achieved"] == round(d["frames"] / d["duration_s"], 3)
+
+
+def test_deadlines_missed_between_ramp_and_dance_are_counted(rt, emulator, calibrated, tmp_path):
+    """The first dance cycle's missed deadlines were counted nowhere before this review."""
+
+    def on_cycle(phase, tick, result):
+        if phase == "ramp-in":
+            time.sleep(0.045)  # after every ramp cycle: the next deadline is missed
+
+    stats, take = _run(rt, emulator, calibrated, tmp_path, on_cycle, duration_s=0.3)
+    d = stats.to_dict()
+    assert d["ramp_in_frames"] >= 1
+    # every ramp cycle but the last is followed by another ramp cycle, the last by the dance
+    assert d["ramp_overruns"] >= 3 * d["ramp_in_frames"]
+    assert d["frames"] == take.frames == 30 - d["overruns"]
