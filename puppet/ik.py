@@ -1,6 +1,6 @@
 """Inverse kinematics: particle landmarks -> joint angles for a described puppet.
 
-Two steps, both vectorised over frames (the live loop runs the same code on one frame):
+Two steps, vectorised over frames (`puppet.ik_frame` restates them on floats for one live frame):
 
 1. Placement (`Placement`): a model's coordinates are not the puppet's. Each landmark is
    taken in the model's own pelvis frame (origin: the pelvis particle, else the hips'
@@ -322,10 +322,7 @@ class Placement:
         try:
             return np.stack([marks[k] for k in self.names], axis=1)
         except KeyError as exc:
-            raise PuppetError(
-                f"landmark {exc.args[0]!r} was in the first frame but is missing now; "
-                "a model's landmarks cannot change while it runs"
-            ) from None
+            raise missing_landmark(exc.args[0]) from None
 
     def displacements(self, stacked: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Scaled displacements from the start (F, L, 3) in the model's pelvis frame, and the
@@ -360,6 +357,7 @@ class IKMapper:
         )
         self._clamp_counts = np.zeros(len(description.joints), dtype=np.int64)
         self._placement: Placement | None = None
+        self._live = None  # the `reset` placement's FrameSolver, for map_frame
         self._plans: dict[tuple[str, ...], list] = {}
 
     @property
@@ -406,23 +404,20 @@ class IKMapper:
 
     def reset(self, first_landmarks: Mapping[str, np.ndarray]) -> None:
         """Start a live mapping: the model's first frame is the puppet's rest pose."""
+        # Imported here: the live path is built from this module's groups and placement.
+        from puppet.ik_frame import FrameSolver
+
         self._placement = self._placement_for(known_landmarks(first_landmarks))
+        self._live = FrameSolver(self._placement, self._plan(self._placement), self.rest)
 
     def map_frame(self, landmarks: Mapping[str, np.ndarray]) -> np.ndarray:
-        """One live frame -> (J,) angles, same rules as `map_trajectory` after `reset`."""
-        if self._placement is None:
+        """One live frame -> (J,) angles, same rules as `map_trajectory` after `reset`.
+
+        Runs `puppet.ik_frame` (the batch formulas on Python floats): on one frame NumPy's
+        per-call overhead would cost several times the arithmetic."""
+        if self._live is None:
             self.reset(landmarks)
-        placement = self._placement
-        try:
-            rows = [landmarks[k] for k in placement.real_names]
-            rows += placement.planted.values()
-            stacked = np.array([rows], dtype=np.float64)
-        except KeyError as exc:
-            raise PuppetError(
-                f"landmark {exc.args[0]!r} was in the first frame but is missing now; "
-                "a model's landmarks cannot change while it runs"
-            ) from None
-        return self._solve(placement, stacked)[0]
+        return self._live.solve(landmarks, self._clamp_counts)
 
     def map_trajectory(self, landmarks: Mapping[str, np.ndarray]) -> np.ndarray:
         """(F, 3) per landmark -> (F, J) angles; the first frame is the placement start.
@@ -484,6 +479,14 @@ class IKMapper:
             if clamped.any():
                 self._clamp_counts[g.cols_flat] += _sum(clamped, axis=0).ravel()
         return angles
+
+
+def missing_landmark(name: str) -> PuppetError:
+    """The refusal for a landmark that was in the first frame and is gone (both paths)."""
+    return PuppetError(
+        f"landmark {name!r} was in the first frame but is missing now; "
+        "a model's landmarks cannot change while it runs"
+    )
 
 
 def _frames(landmarks: Mapping[str, np.ndarray]) -> int:

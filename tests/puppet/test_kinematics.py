@@ -107,11 +107,13 @@ def test_missing_landmarks_leave_limbs_at_rest(dancer, landmarks_of, level_foot_
 def test_live_frames_equal_the_batch(dancer, landmarks_of, level_foot_poses):
     targets = landmarks_of(dancer, level_foot_poses(dancer, 30, 11))
     moved = {k: 2.0 * v + [0.3, -0.1, 0.5] for k, v in targets.items()}  # another model size
-    mapper = IKMapper(dancer)
-    batch = mapper.map_trajectory(moved)
+    moved["foot_l"][20:] += [0.0, 0.0, -1.0]  # out of reach: the live path clamps alike
+    batch_mapper, mapper = IKMapper(dancer), IKMapper(dancer)
+    batch = batch_mapper.map_trajectory(moved)
     mapper.reset({k: v[0] for k, v in moved.items()})
     live = np.array([mapper.map_frame({k: v[f] for k, v in moved.items()}) for f in range(31)])
-    np.testing.assert_allclose(live, batch, atol=1e-12)
+    np.testing.assert_allclose(live, batch, rtol=0.0, atol=1e-12)
+    assert mapper.clamps == batch_mapper.clamps and mapper.clamps["knee_l"] == 11
     assert mapper.scale == pytest.approx(0.5)  # model legs twice the puppet's
 
 
