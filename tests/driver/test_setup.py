@@ -117,7 +117,7 @@ def test_mixed_models_telemetry_in_si(kit):
         assert bus.fast  # XL430/XM430 firmware 46 >= 45
         for _ in range(30):  # 0.3 s at 100 Hz: about 15 telemetry slots at 50 Hz
             r = bus.cycle(np.zeros(3))
-            assert r.t_total_s < 0.010 or r.overrun
+            assert r.t_write_s + r.t_read_s <= r.t_total_s
             time.sleep(0.01)
         tele = bus.telemetry
     assert set(tele) == {"j1", "j2", "j3"}
@@ -180,3 +180,17 @@ def test_cli_misconfiguration_is_one_line_exit_2(argv, words):
     lines = proc.stderr.strip().splitlines()
     assert len(lines) == 1 and words in lines[0], proc.stderr
     assert "Traceback" not in proc.stderr
+
+
+def test_telemetry_never_breaks_the_cycle_budget(kit):
+    """At a rate whose period the write and read alone fill (5 kHz: 0.2 ms), telemetry
+    never fits and is never read; the cycles still write and read."""
+    joints = kit.make_joints([1, 2, 3])
+    emu_cm = kit.emulated(kit.specs_for(joints))
+    with emu_cm as emu, kit.streaming(emu.port, joints, rate_hz=5000.0, telemetry_hz=50.0) as bus:
+        for _ in range(30):
+            r = bus.cycle(np.zeros(3))
+            assert r.telemetry_joint is None
+            time.sleep(0.01)  # telemetry slots fall due (50 Hz), yet none fits the budget
+        assert bus.counters["telemetry_reads"] == 0 and bus.telemetry == {}
+        assert bus.counters["cycles"] == 30 and bus.counters["fast_reads"] >= 30

@@ -41,11 +41,15 @@ def test_16_servos_every_goal_arrives_every_cycle(kit):
     c = bus.counters
     assert c["cycles"] >= 300 and c["write_failures"] == 0
     assert c["fast_reads"] >= 300
-    ok = sum(r.read_ok for r in results)
-    # reads may miss under heavy CPU contention, but never silently
-    assert ok + sum(not r.read_ok for r in results) == 300
-    assert c["read_failures"] == sum(not r.read_ok for r in results + hold)
-    assert all(r.failures for r in results if not r.read_ok)
+    # reads may miss under heavy CPU contention, but never silently: every unread servo of
+    # every cycle is a NaN, a counted missed read and a failure line naming it
+    everything = results + hold
+    assert c["read_failures"] == sum(not r.read_ok for r in everything)
+    unread = sum(int(np.isnan(r.present_rad).sum()) for r in everything)
+    assert sum(c["missed_reads"].values()) == unread
+    assert all(len(r.failures) >= int(np.isnan(r.present_rad).sum()) for r in everything)
+    assert all(r.failures for r in everything if not r.read_ok)
+    assert sum(r.read_ok for r in results) > 0
 
 
 def test_old_firmware_falls_back_to_plain_sync_read(kit):

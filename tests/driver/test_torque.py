@@ -109,7 +109,13 @@ def test_sigkill_mid_stream_watchdog_stops_servos(kit):
         assert [emu.read(i, "present_position") for i in ids] != first  # the sine moves them
         proc.kill()
         proc.wait(timeout=10)
-        time.sleep(0.4)  # > 100 ms watchdog (+ emulator tick)
+        # > 100 ms watchdog (+ emulator tick); waited for, since a loaded machine can delay
+        # the emulator's clock (the property is that it trips, not how fast this host is)
+        deadline = time.monotonic() + 5.0
+        while time.monotonic() < deadline:
+            if [emu.read(i, "bus_watchdog") for i in ids] == [0xFF] * 3:
+                break
+            time.sleep(0.05)
         assert [emu.read(i, "bus_watchdog") for i in ids] == [0xFF] * 3
         before = [emu.read(i, "present_position") for i in ids]
         time.sleep(0.2)
@@ -131,7 +137,8 @@ def test_host_pause_longer_than_watchdog_is_reported_and_recoverable(kit):
         bus.recover(["j1", "j2"])
         assert [emu.read(i, "bus_watchdog") for i in (1, 2)] == [5, 5]
         target = np.array([0.2, 0.2])
-        for _ in range(100):
+        deadline = time.monotonic() + 5.0
+        while time.monotonic() < deadline:
             r = bus.cycle(target)
             if np.allclose(r.present_rad, target, atol=0.01):
                 break

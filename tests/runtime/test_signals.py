@@ -90,10 +90,11 @@ def test_sigkill_leaves_a_readable_take_and_the_watchdog_stops_the_servos(
     first = rt.present_ticks(emulator, table)
     time.sleep(0.3)
     assert np.abs(rt.present_ticks(emulator, table) - first).max() <= 1  # not moving any more
-    # The last goal the servos got is (at most one frame beyond) the take's last row.
+    # The take lost at most the frame being written: its last row is the last goal the
+    # servos got, or the one before (killed between that write and its row).
     history = rt.goal_history(emulator, table)
-    last_rows = table.to_ticks(t.goal[-2:])
-    assert any(np.array_equal(history[-1], r) for r in last_rows) or len(history) > t.frames
+    last_row = table.to_ticks(t.goal[-1])
+    assert any(np.array_equal(h, last_row) for h in history[-2:])
 
 
 def test_second_sigint_turns_torque_off_at_once(rt, emulator, table, calibrated, tmp_path, cli_env):

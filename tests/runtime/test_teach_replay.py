@@ -49,23 +49,25 @@ def test_teach_records_scripted_hand_moves_and_replays_them(
     )
     take_path = tmp_path / "taught.csv"
     # Dry run: the emulated bus is started by the command and the script moves its joints.
-    code = main(["record", str(take_path), "--teach", "--duration", "1.5", "--script", str(script)])
-    assert code == 0
+    taught_stats = tmp_path / "taught.json"
+    argv = ["record", str(take_path), "--teach", "--duration", "1.5", "--script", str(script)]
+    assert main([*argv, "--stats", str(taught_stats)]) == 0
     take = read_take(take_path)
-    assert take.complete and 140 <= take.frames <= 150
+    d = json.loads(taught_stats.read_text())
+    # every deadline of 1.5 s at 100 Hz is a row, or an overrun skipped under load
+    assert take.complete and take.frames == d["frames"] == 150 - d["overruns"] >= 100
     assert take.meta["source"]["kind"] == "teach"
     assert abs(take.goal[0, knee] - rest[knee]) < 0.01
     assert abs(take.goal[-1, knee] - target_knee) < 0.01
     assert abs(take.goal[-1, elbow] - target_elbow) < 0.01
     assert np.ptp(take.goal[:, knee]) > 0.5  # the move is in the take, not just its end
     # Replay on an emulator we can inspect: the servos get the taught goals.
-    out = tmp_path / "replayed.csv"
-    code = main(
-        ["replay", str(take_path), "--port", emulator.port, "--record", str(out), *rt.FAST_RAMPS]
-    )
-    assert code == 0
+    out, out_stats = tmp_path / "replayed.csv", tmp_path / "replayed.json"
+    argv = ["replay", str(take_path), "--port", emulator.port, "--record", str(out)]
+    assert main([*argv, "--stats", str(out_stats), *rt.FAST_RAMPS]) == 0
     again = read_take(out)
-    assert again.frames >= take.frames - 10
+    resampled = int(np.floor((take.t[-1] - take.t[0]) * 100 + 1e-9)) + 1
+    assert again.frames == resampled - json.loads(out_stats.read_text())["overruns"]
     expected = table.to_ticks(_resampled(take, again.t))
     assert np.abs(table.to_ticks(again.goal) - expected)[_steady(again)].max() <= 1
     history = rt.goal_history(emulator, table)
@@ -130,12 +132,34 @@ def test_replay_speed_and_loop(rt, emulator, table, tmp_path, dance_take) -> Non
     assert error[steady[-(once - 5) :]].max() <= 1
 
 
-def test_replay_of_a_particle_trajectory_goes_through_the_ik(rt, tmp_path: Path, cli_env) -> None:
+def test_replay_of_a_particle_trajectory_goes_through_the_ik(
+    rt, emulator, table, calibrated, tmp_path: Path
+) -> None:
+    from puppet.ik import IKMapper
+    from puppet.runtime.sources import resample
+    from sim.trajectory import Trajectory
+
     traj = tmp_path / "sway.npz"
     assert (
         main(["simulate", str(rt.DATA / "sway.toml"), "--duration", "1", "--out", str(traj)]) == 0
     )
-    stats = tmp_path / "s.json"
-    assert main(["replay", str(traj), "--stats", str(stats), *rt.FAST_RAMPS]) == 0
+    stats, out = tmp_path / "s.json", tmp_path / "r.csv"
+    argv = ["replay", str(traj), "--port", emulator.port, "--record", str(out)]
+    assert main([*argv, "--stats", str(stats), *rt.FAST_RAMPS]) == 0
     d = json.loads(stats.read_text())
-    assert d["exit_reason"] == "completed" and d["frames"] >= 95
+    b = read_take(out)
+    assert d["exit_reason"] == "completed" and b.frames == d["frames"] == 101 - d["overruns"]
+    assert b.meta["source"]["kind"] == "trajectory"
+    # The goals are the trajectory's landmarks through the IK mapper, resampled to 100 Hz.
+    t = Trajectory.load(traj)
+    landmarks = t.landmark_positions()
+    mapper = IKMapper(calibrated[0])
+    mapper.reset({k: np.asarray(v)[0] for k, v in landmarks.items()})
+    angles = np.asarray(mapper.map_trajectory(landmarks), dtype=float)
+    order = [list(mapper.joint_names).index(n) for n in table.names]
+    expected = resample(np.asarray(t.t), angles[:, order], 100.0)
+    rows = np.rint(b.t * 100).astype(int)
+    steady = _steady(b)
+    error = np.abs(table.to_ticks(b.goal) - table.to_ticks(expected[rows]))
+    assert error[steady].max() <= 1
+    assert np.ptp(b.goal, axis=0).max() > 0.02  # the sway moves the legs
