@@ -115,3 +115,26 @@ def test_outputs_checked_before_anything_moves(rt, capsys, tmp_path) -> None:
     err = _run(capsys, ["record", str(folder), "--teach", "--duration", "0.5"])
     assert "is a folder" in err
     assert list(tmp_path.iterdir()) == [folder] and not any(folder.iterdir())
+
+
+def test_missing_servo_and_wrong_model_refused_before_anything_moves(
+    capsys, tmp_path, calibrated
+) -> None:
+    """Issue 5, misconfiguration: a chain without servo 13 and with an XL430 as servo 16
+    gives one line naming both, exit status 2; nothing is written to any servo."""
+    import dataclasses
+
+    from hardware.emulator import EmulatedBus
+    from puppet.calibration import emulator_servos
+
+    specs = [s for s in emulator_servos(calibrated[2]) if s.id != 13]
+    specs = [dataclasses.replace(s, model="XL430-W250") if s.id == 16 else s for s in specs]
+    take = tmp_path / "t.csv"
+    with EmulatedBus(specs, baud=1_000_000) as emu:
+        err = _run(capsys, ["dance", "salsa", "--port", emu.port, "--record", str(take)])
+        for s in specs:
+            assert emu.history(s.id, "torque_enable") == []
+            assert emu.history(s.id, "goal_position") == []
+    assert "servo 13 (elbow_l): missing" in err
+    assert "servo 16 (elbow_r): expected XL330-M288, found XL430-W250" in err
+    assert not take.exists()
