@@ -13,7 +13,10 @@ One job per module:
   late replies, and `find_silent`;
 - `faults`: status error numbers and Hardware Error Status in words;
 - `telemetry`: the slow status block and its scheduling;
-- `bus`: `ServoBus`, the policy (verify, configure, torque, cycle, errors, recovery);
+- `bus`: `ServoBus`, the policy: its state, small transactions and the per-cycle path
+  (one SYNC_WRITE, one fast read, retries, silent-servo finder, alerts, telemetry);
+- `setup`: `BusSetup`, the half of `ServoBus` outside the cycle (verify, configure, torque
+  context and stop sequence, hardware errors, recovery), patient and retried;
 - `scan`: broadcast-ping discovery at one or more bauds.
 """
 

@@ -11,8 +11,8 @@ from __future__ import annotations
 import argparse
 
 from hardware.driver import scan
-from hardware.driver.bus import mismatch_report
 from hardware.driver.port import DYNAMIXEL_BAUDS, candidate_ports
+from hardware.driver.setup import mismatch_report
 from hardware.errors import HardwareError
 
 NAME = "scan"

@@ -61,15 +61,24 @@ def test_old_firmware_falls_back_to_plain_sync_read(kit):
     with kit.emulated(specs) as emu, kit.streaming(emu.port, joints) as bus:
         assert bus.firmware[3] == 44 and not bus.fast
         results = [bus.cycle(g) for g in goals]
+        # hold the last goal until the horns have settled there (waited for: a loaded
+        # machine runs the cycles slower or faster than the servos move)
+        deadline = time.monotonic() + 5.0
+        while True:
+            last = bus.cycle(goals[-1])
+            settled = np.all(np.abs(last.present_ticks - last.goal_ticks) <= 2)
+            if (last.read_ok and settled) or time.monotonic() > deadline:
+                break
+            time.sleep(0.01)
         counters = emu.counters()["per_instruction"]
         truth = [emu.read(j.servo_id, "present_position") for j in joints]
-    assert all(not r.fast_read for r in results)
+    assert all(not r.fast_read for r in [*results, last])
     assert bus.counters["fast_reads"] == 0 and bus.counters["plain_reads"] >= 100
     assert counters.get("FAST_SYNC_READ", 0) == 0 and counters["SYNC_READ"] >= 100
     good = [r for r in results if r.read_ok]
     assert len(good) >= 90
-    # the servos settle at the last goal; the last read agrees with the emulator's truth
-    np.testing.assert_allclose(results[-1].present_ticks, truth, atol=40)
+    # at rest, what the plain read says is the emulator's truth, to the tick
+    np.testing.assert_array_equal(last.present_ticks, truth)
 
 
 def test_fast_read_can_be_refused_by_option(kit):
