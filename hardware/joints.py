@@ -31,6 +31,8 @@ RAD_PER_TICK = 1.0 / TICKS_PER_RAD
 POSITION_MODE_TICKS = (0, TICKS_PER_TURN - 1)  # Goal Position range in Operating Mode 3
 # A goal less than half a tick beyond a limit rounds to the limit's own tick: not a clamp.
 CLAMP_TOLERANCE_RAD = 0.5 * RAD_PER_TICK + 1e-9
+# Two goals each rounded to a tick differ from their unrounded step by up to one tick.
+STEP_TOLERANCE_RAD = RAD_PER_TICK + 1e-9
 MAX_SERVO_ID = 252  # Protocol 2.0: 253 (0xFD) is a header byte and 254 is broadcast
 
 
@@ -181,5 +183,7 @@ class JointTable:
         delta = goal - previous
         limited = np.clip(delta, -step, step)
         out = np.where(np.isnan(previous), goal, previous + limited)
-        mask = (np.abs(delta) > step + 1e-12) & ~np.isnan(previous)
+        # Always cut, but counted only when the cut exceeds a tick: goals read back from
+        # ticks (a replayed take that moved at max speed) overshoot the step by rounding.
+        mask = (np.abs(delta) > step + STEP_TOLERANCE_RAD) & ~np.isnan(previous)
         return out, mask

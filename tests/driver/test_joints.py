@@ -1,5 +1,6 @@
 """Joint radians <-> ticks, clamping and the step limit: the arithmetic every goal passes."""
 
+import itertools
 import math
 
 import numpy as np
@@ -118,3 +119,17 @@ def test_step_limit_moves_toward_target_at_max_speed():
     assert not mask.any()
     out, mask = table.step_limit(goal, np.array([np.nan, 0.0]), 0.01)  # unknown previous
     assert out[0] == 0.5 and not mask[0]
+
+
+def test_a_replayed_max_speed_move_is_not_counted_as_step_limited():
+    """Goals that moved at max speed, sent as ticks and read back (a take), overshoot the
+    step by rounding; they are still cut to the step, but not counted as limited."""
+    table = JointTable([joint("a", 1, max_speed_rad_s=2.0)])
+    step = 2.0 * 0.01
+    sent = table.to_rad(table.to_ticks(np.arange(40) * step))  # rounded to ticks
+    assert (np.abs(np.diff(sent)) > step).any()  # rounding makes some steps too long
+    for prev, goal in itertools.pairwise(sent):
+        out, mask = table.step_limit(np.array([goal]), np.array([prev]), 0.01)
+        assert not mask[0] and abs(out[0] - prev) <= step + 1e-12
+    out, mask = table.step_limit(np.array([step + 2 / TICKS_PER_RAD]), np.array([0.0]), 0.01)
+    assert mask[0] and out[0] == step  # two ticks over the step: a real cut, counted
