@@ -211,7 +211,7 @@ class ServoChain:
             get = group.get
             for off in range(4, len(p) - n, step):
                 for servo in get(p[off], ()):
-                    servo.watchdog_heard = now
+                    servo.heard(now)
                     servo.write_wire(addr, p[off + 1 : off + step], now)
             return replies
         if inst in (I.SYNC_READ, I.FAST_SYNC_READ):

@@ -389,8 +389,26 @@ class Servo:
 
     # --- time ---------------------------------------------------------------------------
     def heard(self, now: float) -> None:
-        """A packet involving this servo arrived: feeds the Bus Watchdog."""
+        """A packet involving this servo arrived: feeds the Bus Watchdog.
+
+        An expiry that already happened during the silence is evaluated first: a real
+        servo's watchdog fires at (last packet + timeout) whatever arrives after it, so
+        every servo of a chain silenced together trips together, not only those whose
+        next packet happens to come after the emulator's next tick.
+        """
+        if self.torque:
+            self._check_watchdog(now)
         self.watchdog_heard = now
+
+    def _check_watchdog(self, now: float) -> None:
+        wd = self.mem[self.a_wd]
+        if 0 < wd < WATCHDOG_TRIPPED:
+            expiry = self.watchdog_heard + wd * 0.02
+            if now > expiry:
+                self.mem[self.a_wd] = WATCHDOG_TRIPPED
+                p, _, _ = self.profile.at(expiry)
+                self.profile = Profile.hold(p)
+                self.velocity_target = 0.0
 
     def advance(self, now: float) -> None:
         """Move the model to time ``now`` and publish the present registers."""
@@ -402,12 +420,7 @@ class Servo:
         if self.hand_script:
             self._follow_hand(now)
         if torque:
-            wd = self.mem[self.a_wd]
-            if 0 < wd < WATCHDOG_TRIPPED and now - self.watchdog_heard > wd * 0.02:
-                self.mem[self.a_wd] = WATCHDOG_TRIPPED
-                p, _, _ = self.profile.at(now)
-                self.profile = Profile.hold(p)
-                self.velocity_target = 0.0
+            self._check_watchdog(now)
             self._follow_profile(now, dt)
         elif self.velocity and not self.hand_script:
             self.velocity = 0.0

@@ -274,3 +274,20 @@ def test_extended_mode_goes_multi_turn(bus, c, until):
     assert c.ph.write1ByteTxRx(c.port, sid, 64, 1) == (COMM_SUCCESS, 0)
     assert position(c, sid) == goal % 4096  # position mode: one turn again
     assert c.ph.write1ByteTxRx(c.port, sid, 64, 0) == (COMM_SUCCESS, 0)
+
+
+def test_watchdog_expiry_is_not_undone_by_the_packet_that_ends_the_silence():
+    """A packet arriving after a silence longer than the Bus Watchdog must find the servo
+    already stopped (the watchdog fired at last packet + timeout), whether or not the
+    emulator's tick ran during the silence: otherwise the servos polled first after a host
+    pause escape and only the last ones trip."""
+    from hardware.emulator.servo import WATCHDOG_TRIPPED, Servo
+
+    servo = Servo("XL330-M288", 1, now=0.0)
+    servo.write_wire(64, bytes([1]), 0.0)  # torque on
+    servo.write_wire(98, bytes([5]), 0.0)  # 5 x 20 ms = 100 ms
+    servo.heard(0.05)  # fed in time
+    servo.heard(0.14)  # 90 ms later: still in time
+    assert servo.get("bus_watchdog") == 5
+    servo.heard(0.25)  # 110 ms of silence, no tick in between
+    assert servo.get("bus_watchdog") == WATCHDOG_TRIPPED
