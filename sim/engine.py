@@ -171,6 +171,21 @@ class Simulation:
         """(N, 3) implicit velocities (X[n] - X[n-1]) / dt, m/s: what the scheme carries."""
         return self._v / self.model.dt
 
+    def landmarks(self) -> dict[str, np.ndarray]:
+        """Landmark -> (3,) position now (copies), without the energies a Frame carries.
+
+        The live dance loop reads the state several times per cycle at rates the frame
+        stream does not divide; energies are the costly part of a Frame and it needs none.
+        """
+        x = self._x
+        if not np.isfinite(x).all():
+            raise ModelError(
+                f"{self.model.origin}: the simulation diverged at t = {self.t:g} s "
+                "(non-finite positions): lower [model] dt or the stiffness"
+            )
+        index = self.model.index
+        return {lm: x[index[p]].copy() for lm, p in self.model.landmarks.items()}
+
     def frame(self) -> Frame:
         """The current state as a Frame (positions copied)."""
         kinetic, potential = self.energies()

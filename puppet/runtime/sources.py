@@ -18,7 +18,7 @@ from __future__ import annotations
 
 import math
 from abc import ABC, abstractmethod
-from collections.abc import Iterator, Sequence
+from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
@@ -106,33 +106,47 @@ class LiveSimulationSource(ReferenceSource):
         self.mapper = mapper
         self.rate_hz = float(rate_hz)
         self._order = reorder_index(list(mapper.joint_names), self.joints, "the IK mapper")
-        self.sim_rate_hz = simulation_rate(float(simulation.model.dt), self.rate_hz)
-        self._exact = self.sim_rate_hz == self.rate_hz
-        self._frames: Iterator[Any] = iter(simulation.frames(self.sim_rate_hz))
+        dt = float(simulation.model.dt)
+        self.sim_rate_hz = simulation_rate(dt, self.rate_hz)  # refuses a rate above 1/dt
+        self._sim = simulation
+        self._start = simulation.steps
+        self._steps_per_frame = 1.0 / (self.rate_hz * dt)  # model steps per loop frame
+        self._read: dict[int, dict[str, np.ndarray]] = {}  # step -> landmarks (last two)
         self._k = 0  # next loop frame
         with self.stopwatch.section("sim"):
-            self._a = next(self._frames)  # sim frame j
-            self._b = None if self._exact else next(self._frames)  # sim frame j + 1
-            self._j = 0
             landmarks = self._landmarks_at(0)
         with self.stopwatch.section("ik"):
             mapper.reset(landmarks)
             self._first = self._map(landmarks)
 
     def _landmarks_at(self, k: int) -> dict[str, np.ndarray]:
-        """Landmarks at loop frame k: a sim frame, or between two (linear)."""
-        if self._exact:
-            while self._j < k:
-                self._a = next(self._frames)
-                self._j += 1
-            return self._a.landmarks()
-        position = k * self.sim_rate_hz / self.rate_hz  # in sim frames
-        while self._j + 1 < position - 1e-9:
-            self._a, self._b = self._b, next(self._frames)
-            self._j += 1
-        alpha = min(1.0, max(0.0, position - self._j))
-        a, b = self._a.landmarks(), self._b.landmarks()
-        return {n: (1.0 - alpha) * a[n] + alpha * b[n] for n in a if n in b}
+        """Landmarks at loop frame k: at a model step, or linearly between two.
+
+        The simulation is stepped on demand and read without energies
+        (`Simulation.landmarks`), so any loop rate up to the model's step rate costs
+        about one read per frame, and nothing is computed ahead of the loop.
+        """
+        position = k * self._steps_per_frame  # in model steps from the start
+        j = math.floor(position + 1e-9)
+        alpha = position - j
+        a = self._at_step(j)
+        if alpha <= 1e-9:
+            return a
+        b = self._at_step(j + 1)
+        return {n: (1.0 - alpha) * a[n] + alpha * b[n] for n in a}
+
+    def _at_step(self, j: int) -> dict[str, np.ndarray]:
+        got = self._read.get(j)
+        if got is None:
+            ahead = self._start + j - self._sim.steps
+            if ahead < 0:  # frames only move forward; a read two steps back is a bug
+                raise RuntimeError(f"live source asked for step {j} after stepping past it")
+            if ahead:
+                self._sim.step(ahead)
+            got = self._sim.landmarks()
+            self._read = {s: v for s, v in self._read.items() if s >= j - 1}
+            self._read[j] = got
+        return got
 
     def _map(self, landmarks: dict[str, np.ndarray]) -> np.ndarray:
         return np.asarray(self.mapper.map_frame(landmarks), dtype=float)[self._order]

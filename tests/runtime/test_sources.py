@@ -46,6 +46,28 @@ def test_live_source_interpolates_at_rates_the_step_does_not_divide(rt) -> None:
     assert np.allclose(a[::2], b[::3], atol=2e-3)  # same dance at the shared instants
 
 
+def test_live_source_at_an_odd_rate_serves_the_ik_of_interpolated_model_steps(rt) -> None:
+    """At 150 Hz on a 1 kHz model, frame k lies between model steps: the goal is the IK
+    of the linear interpolation of the two steps' landmarks, nothing coarser."""
+    _, odd = _live(rt, 150.0)
+    goals = np.array([odd.next() for _ in range(31)])
+    model = load_model(str(rt.DATA / "sway.toml"))
+    batch = Simulation(model).run(0.25, None)  # every step
+    marks = batch.landmark_positions()
+    mapper = IKMapper("dancer")
+    steps = np.arange(31) * (1000.0 / 150.0)
+    j = np.floor(steps + 1e-9).astype(int)
+    alpha = steps - j
+    interp = {
+        n: (1 - alpha)[:, None] * p[j] + alpha[:, None] * p[np.minimum(j + 1, len(p) - 1)]
+        for n, p in marks.items()
+    }
+    mapper.reset({n: p[0] for n, p in interp.items()})
+    expected = np.array([mapper.map_frame({n: p[k] for n, p in interp.items()}) for k in range(31)])
+    assert np.abs(goals - expected).max() < 1e-9
+    assert np.ptp(goals, axis=0).max() > 0.01  # the dance moves: the comparison means something
+
+
 def test_resample_and_loop() -> None:
     t = np.array([0.0, 0.1, 0.2])
     g = np.array([[0.0], [1.0], [0.0]])
