@@ -18,7 +18,6 @@ from __future__ import annotations
 
 import argparse
 import os
-import platform
 import statistics
 import sys
 import time
@@ -27,31 +26,11 @@ from dynamixel_sdk import COMM_SUCCESS, GroupSyncRead, GroupSyncWrite, PacketHan
 
 sys.path.insert(0, os.path.join(os.path.dirname(__file__), ".."))
 
+from _machine import machine  # benchmarks/_machine.py, beside this script
+
 from hardware.emulator import EmulatedBus, ServoSpec
 
 GOAL, PRESENT = 116, 132
-
-
-def machine() -> str:
-    cpu = platform.processor() or "?"
-    try:
-        with open("/proc/cpuinfo") as f:
-            for line in f:
-                if line.startswith("model name"):
-                    cpu = line.split(":", 1)[1].strip()
-                    break
-    except OSError:
-        pass
-    try:
-        import numpy
-
-        np_version = numpy.__version__
-    except ImportError:  # pragma: no cover
-        np_version = "n/a"
-    return (
-        f"{platform.platform()} | {cpu} | {os.cpu_count()} cpus | "
-        f"python {platform.python_version()} | numpy {np_version}"
-    )
 
 
 def wire_ceiling_s(n: int, baud: int, fast: bool, return_delay_s: float = 0.0) -> float:

@@ -15,33 +15,16 @@ interleaved so that both see the same machine load.
 from __future__ import annotations
 
 import argparse
-import os
-import platform
 import statistics
 import time
 
 import numpy as np
+from _machine import machine  # benchmarks/_machine.py, beside this script
 
 from puppet.fk import fk
 from puppet.ik import IKMapper
 from sim.engine import Simulation
 from sim.model import load_model
-
-
-def machine() -> str:
-    cpu = platform.processor() or platform.machine()
-    try:
-        with open("/proc/cpuinfo") as fh:
-            for line in fh:
-                if line.startswith("model name"):
-                    cpu = line.split(":", 1)[1].strip()
-                    break
-    except OSError:
-        pass
-    return (
-        f"{platform.platform()} | {cpu} | {os.cpu_count()} CPUs | Python "
-        f"{platform.python_version()} | NumPy {np.__version__}"
-    )
 
 
 def main() -> None:

@@ -19,35 +19,14 @@ from __future__ import annotations
 
 import argparse
 import contextlib
-import platform
-import sys
 import time
-from importlib.metadata import version
 
 import numpy as np
+from _machine import machine  # benchmarks/_machine.py, beside this script
 
 from hardware.driver import ServoBus, wire
 from hardware.emulator import EmulatedBus, ServoSpec
 from hardware.joints import JointServo
-
-
-def machine() -> str:
-    cpu = platform.processor() or platform.machine()
-    try:
-        with open("/proc/cpuinfo") as f:
-            for line in f:
-                if line.startswith("model name"):
-                    cpu = line.split(":", 1)[1].strip()
-                    break
-    except OSError:
-        pass
-    import os
-
-    return (
-        f"{platform.platform()} | {cpu} x{os.cpu_count()} | Python {sys.version.split()[0]} | "
-        f"numpy {np.__version__} | dynamixel-sdk {version('dynamixel-sdk')} | "
-        f"pyserial {version('pyserial')}"
-    )
 
 
 def run_case(n: int, baud: int, seconds: float, fast: bool) -> dict:

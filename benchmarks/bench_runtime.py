@@ -20,14 +20,13 @@ compare figures from one run, not across runs.
 from __future__ import annotations
 
 import argparse
-import os
-import platform
 import sys
 import tempfile
 from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
+from _machine import machine  # benchmarks/_machine.py, beside this script
 
 from hardware.driver import wire
 from puppet.ik import IKMapper
@@ -41,22 +40,6 @@ from sim.model import load_model
 
 FRACTIONS = (0.5, 0.6, 0.7, 0.75, 0.8, 0.85, 0.9, 0.95)
 SourceFactory = Callable[[Rig, float], ReferenceSource]
-
-
-def machine() -> str:
-    cpu = platform.processor() or "unknown CPU"
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                cpu = line.split(":", 1)[1].strip()
-                break
-    except OSError:
-        pass
-    load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
-    return (
-        f"{platform.platform()} | {cpu} x{os.cpu_count()} | python {platform.python_version()}"
-        f" | numpy {np.__version__} | load average {load:.2f}"
-    )
 
 
 def perform(

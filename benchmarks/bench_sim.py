@@ -16,13 +16,14 @@ from __future__ import annotations
 import argparse
 import math
 import os
-import platform
 import sys
 import time
 
 import numpy as np
 
 sys.path.insert(0, os.path.join(os.path.dirname(__file__), ".."))
+
+from _machine import machine  # benchmarks/_machine.py, beside this script
 
 from sim.engine import Simulation
 from sim.model import Model, load_model, model_from_document
@@ -211,13 +212,7 @@ def main() -> None:
     parser.add_argument("--quick", action="store_true", help="fewer steps, for a smoke run")
     args = parser.parse_args()
     scale = 0.1 if args.quick else 1.0
-    print(
-        f"machine: {platform.platform()}, {platform.processor() or platform.machine()}, "
-        f"{os.cpu_count()} CPUs, python {platform.python_version()}, numpy {np.__version__}"
-    )
-    cpu = _cpu_name()
-    if cpu:
-        print(f"cpu: {cpu}")
+    print(f"machine: {machine()}")
     network = model_from_document(network_document(10), origin="verb:network10")
     bench(network, int(200_000 * scale), int(20_000 * scale), 3)
     salsa = load_model(
@@ -227,17 +222,6 @@ def main() -> None:
     grid = model_from_document(grid_document(100), origin="verb:grid100")
     bench(grid, int(2_000 * scale) or 50, 5, 2)
     print("targets: >= 40,000 steps/s (10 masses), >= 1.5e7 link updates/s (grid)")
-
-
-def _cpu_name() -> str:
-    try:
-        with open("/proc/cpuinfo") as f:
-            for line in f:
-                if line.startswith("model name"):
-                    return line.split(":", 1)[1].strip()
-    except OSError:
-        pass
-    return ""
 
 
 if __name__ == "__main__":

@@ -12,35 +12,18 @@ from __future__ import annotations
 
 import argparse
 import os
-import platform
 import sys
 import tempfile
 import time
 
-import numpy as np
-
 sys.path.insert(0, os.path.join(os.path.dirname(__file__), ".."))
+
+from _machine import machine  # benchmarks/_machine.py, beside this script
 
 from sim import pictures
 from sim.engine import Simulation
 from sim.model import load_model
 from sim.verbs import REGISTRY
-
-
-def machine() -> str:
-    cpu = platform.processor() or "?"
-    try:
-        with open("/proc/cpuinfo") as f:
-            for line in f:
-                if line.startswith("model name"):
-                    cpu = line.split(":", 1)[1].strip()
-                    break
-    except OSError:
-        pass
-    return (
-        f"{platform.platform()} | {cpu} | {os.cpu_count()} cpus | python "
-        f"{platform.python_version()} | numpy {np.__version__}"
-    )
 
 
 def main() -> None:
