@@ -100,6 +100,10 @@ class Simulation:
         )
         self._steps = 0
         self._accumulate()
+        # Rows of the landmark particles, for `landmarks()`: one gather, rows of one copy.
+        self._landmark_rows = np.array(
+            [model.index[p] for p in model.landmarks.values()], dtype=np.intp
+        )
 
     # ------------------------------------------------------------------ stepping
 
@@ -183,8 +187,7 @@ class Simulation:
                 f"{self.model.origin}: the simulation diverged at t = {self.t:g} s "
                 "(non-finite positions): lower [model] dt or the stiffness"
             )
-        index = self.model.index
-        return {lm: x[index[p]].copy() for lm, p in self.model.landmarks.items()}
+        return dict(zip(self.model.landmarks, x[self._landmark_rows], strict=True))
 
     def frame(self) -> Frame:
         """The current state as a Frame (positions copied)."""

@@ -133,7 +133,10 @@ class LiveSimulationSource(ReferenceSource):
         if alpha <= 1e-9:
             return a
         b = self._at_step(j + 1)
-        return {n: (1.0 - alpha) * a[n] + alpha * b[n] for n in a}
+        names = list(a)
+        rows = np.array(list(a.values()))
+        rows += alpha * (np.array(list(b.values())) - rows)
+        return dict(zip(names, rows, strict=True))
 
     def _at_step(self, j: int) -> dict[str, np.ndarray]:
         got = self._read.get(j)
