@@ -101,6 +101,7 @@ class Simulation:
         self._steps = 0
         self._accumulate()
         # Rows of the landmark particles, for `landmarks()`: one gather, rows of one copy.
+        self._landmark_names = tuple(model.landmarks)
         self._landmark_rows = np.array(
             [model.index[p] for p in model.landmarks.values()], dtype=np.intp
         )
@@ -175,8 +176,13 @@ class Simulation:
         """(N, 3) implicit velocities (X[n] - X[n-1]) / dt, m/s: what the scheme carries."""
         return self._v / self.model.dt
 
-    def landmarks(self) -> dict[str, np.ndarray]:
-        """Landmark -> (3,) position now (copies), without the energies a Frame carries.
+    @property
+    def landmark_names(self) -> tuple[str, ...]:
+        """The model's landmarks, in the row order of `landmark_array`."""
+        return self._landmark_names
+
+    def landmark_array(self) -> np.ndarray:
+        """(L, 3) landmark positions now (a copy), without the energies a Frame carries.
 
         The live dance loop reads the state several times per cycle at rates the frame
         stream does not divide; energies are the costly part of a Frame and it needs none.
@@ -187,7 +193,11 @@ class Simulation:
                 f"{self.model.origin}: the simulation diverged at t = {self.t:g} s "
                 "(non-finite positions): lower [model] dt or the stiffness"
             )
-        return dict(zip(self.model.landmarks, x[self._landmark_rows], strict=True))
+        return x[self._landmark_rows]
+
+    def landmarks(self) -> dict[str, np.ndarray]:
+        """Landmark -> (3,) position now (copies): `landmark_array` by name."""
+        return dict(zip(self._landmark_names, self.landmark_array(), strict=True))
 
     def frame(self) -> Frame:
         """The current state as a Frame (positions copied)."""

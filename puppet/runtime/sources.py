@@ -70,22 +70,16 @@ class ReferenceSource(ABC):
         return None
 
 
-def simulation_rate(dt_s: float, rate_hz: float) -> float:
-    """The frame rate to step the simulation at for a loop at ``rate_hz``.
+def check_loop_rate(dt_s: float, rate_hz: float) -> None:
+    """Refuse a loop faster than the model steps: a frame would have no new state.
 
-    The simulation only yields frames a whole number of steps apart. When the loop period
-    is such a multiple, that is the loop rate itself; otherwise the next faster rate that
-    is, and the source interpolates between its frames (so ``--rate 150`` works with a
-    1 kHz model).
+    Any slower rate works, divisor of the step rate or not: the live source reads the
+    model at the two steps around each loop instant and interpolates.
     """
-    ratio = 1.0 / (rate_hz * dt_s)
-    if ratio < 1.0 - 1e-9:
+    if rate_hz * dt_s > 1.0 + 1e-9:
         raise PuppetError(
             f"--rate {rate_hz:g} Hz is faster than the model's step rate {1 / dt_s:g} Hz"
         )
-    if abs(ratio - round(ratio)) <= 1e-6 * ratio:
-        return rate_hz
-    return 1.0 / (math.floor(ratio) * dt_s)
 
 
 class LiveSimulationSource(ReferenceSource):
@@ -107,11 +101,12 @@ class LiveSimulationSource(ReferenceSource):
         self.rate_hz = float(rate_hz)
         self._order = reorder_index(list(mapper.joint_names), self.joints, "the IK mapper")
         dt = float(simulation.model.dt)
-        self.sim_rate_hz = simulation_rate(dt, self.rate_hz)  # refuses a rate above 1/dt
+        check_loop_rate(dt, self.rate_hz)
         self._sim = simulation
+        self._names = simulation.landmark_names
         self._start = simulation.steps
         self._steps_per_frame = 1.0 / (self.rate_hz * dt)  # model steps per loop frame
-        self._read: dict[int, dict[str, np.ndarray]] = {}  # step -> landmarks (last two)
+        self._read: dict[int, np.ndarray] = {}  # step -> (L, 3) landmarks (last two)
         self._k = 0  # next loop frame
         with self.stopwatch.section("sim"):
             landmarks = self._landmarks_at(0)
@@ -123,22 +118,18 @@ class LiveSimulationSource(ReferenceSource):
         """Landmarks at loop frame k: at a model step, or linearly between two.
 
         The simulation is stepped on demand and read without energies
-        (`Simulation.landmarks`), so any loop rate up to the model's step rate costs
+        (`Simulation.landmark_array`), so any loop rate up to the model's step rate costs
         about one read per frame, and nothing is computed ahead of the loop.
         """
         position = k * self._steps_per_frame  # in model steps from the start
         j = math.floor(position + 1e-9)
         alpha = position - j
-        a = self._at_step(j)
-        if alpha <= 1e-9:
-            return a
-        b = self._at_step(j + 1)
-        names = list(a)
-        rows = np.array(list(a.values()))
-        rows += alpha * (np.array(list(b.values())) - rows)
-        return dict(zip(names, rows, strict=True))
+        rows = self._at_step(j)
+        if alpha > 1e-9:
+            rows = rows + alpha * (self._at_step(j + 1) - rows)
+        return dict(zip(self._names, rows, strict=True))
 
-    def _at_step(self, j: int) -> dict[str, np.ndarray]:
+    def _at_step(self, j: int) -> np.ndarray:
         got = self._read.get(j)
         if got is None:
             ahead = self._start + j - self._sim.steps
@@ -146,7 +137,7 @@ class LiveSimulationSource(ReferenceSource):
                 raise RuntimeError(f"live source asked for step {j} after stepping past it")
             if ahead:
                 self._sim.step(ahead)
-            got = self._sim.landmarks()
+            got = self._sim.landmark_array()
             self._read = {s: v for s, v in self._read.items() if s >= j - 1}
             self._read[j] = got
         return got

@@ -11,9 +11,16 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from hardware.driver import ServoBus
 from hardware.emulator import EmulatedBus
 from hardware.joints import JointTable
+from puppet.ik import IKMapper
+from puppet.runtime.performance import Performance, PerformanceConfig
 from puppet.runtime.rig import load_puppet_and_calibration
+from puppet.runtime.sources import LiveSimulationSource
+from puppet.runtime.take import TakeWriter, read_take
+from sim.engine import Simulation
+from sim.model import load_model
 
 REPO = Path(__file__).resolve().parents[2]
 DATA = Path(__file__).resolve().parent / "data"
@@ -67,6 +74,34 @@ class Helpers:
     @staticmethod
     def present_ticks(emu: EmulatedBus, table: JointTable) -> np.ndarray:
         return present_ticks(emu, table)
+
+    @staticmethod
+    def perform(emu, calibrated, tmp_path, before=None, on_cycle=None, **config):
+        """A live dance through the API on `emu` (RunStats, Take); `before` runs after
+        setup, just before the stream starts (e.g. to inject faults)."""
+        description, joints, _, _ = calibrated
+        names = [j.name for j in joints]
+        rest = dict(zip(description.joint_names, description.rest, strict=True))
+        with ServoBus(emu.port, 1_000_000, joints, rate_hz=100.0) as bus:
+            bus.verify()
+            bus.configure()
+            source = LiveSimulationSource(
+                Simulation(load_model(DANCE)), IKMapper(description), names, 100.0
+            )
+            take = TakeWriter(tmp_path / "t.csv", names, {"rate_hz": 100.0}).open()
+            if before is not None:
+                before()
+            perf = Performance(
+                bus,
+                joints,
+                source,
+                np.array([rest[n] for n in names]),
+                PerformanceConfig(rate_hz=100.0, ramp_speed_rad_s=3.0, **config),
+                take=take,
+                on_cycle=on_cycle,
+            )
+            stats = perf.run()
+        return stats, read_take(tmp_path / "t.csv")
 
     @staticmethod
     def rest_ticks(calibrated, table: JointTable) -> np.ndarray:

@@ -13,37 +13,9 @@ import time
 
 import numpy as np
 
-from hardware.driver import ServoBus
-from puppet.ik import IKMapper
-from puppet.runtime.performance import Performance, PerformanceConfig
-from puppet.runtime.sources import LiveSimulationSource
-from puppet.runtime.take import TakeWriter, read_take
-from sim.engine import Simulation
-from sim.model import load_model
-
 
 def _run(rt, emu, calibrated, tmp_path, on_cycle, duration_s=1.0):
-    description, joints, _, _ = calibrated
-    names = [j.name for j in joints]
-    rest = dict(zip(description.joint_names, description.rest, strict=True))
-    with ServoBus(emu.port, 1_000_000, joints, rate_hz=100.0) as bus:
-        bus.verify()
-        bus.configure()
-        source = LiveSimulationSource(
-            Simulation(load_model(rt.DANCE)), IKMapper(description), names, 100.0
-        )
-        take = TakeWriter(tmp_path / "t.csv", names, {"rate_hz": 100.0}).open()
-        perf = Performance(
-            bus,
-            joints,
-            source,
-            np.array([rest[n] for n in names]),
-            PerformanceConfig(rate_hz=100.0, duration_s=duration_s, ramp_speed_rad_s=3.0),
-            take=take,
-            on_cycle=on_cycle,
-        )
-        stats = perf.run()
-    return stats, read_take(tmp_path / "t.csv")
+    return rt.perform(emu, calibrated, tmp_path, on_cycle=on_cycle, duration_s=duration_s)
 
 
 def test_a_stall_mid_dance_skips_frames_counted_as_overruns(rt, emulator, calibrated, tmp_path):

@@ -15,28 +15,8 @@ from sim.model import load_model
 
 
 def _perform(rt, emu, calibrated, tmp_path, before=None, **config):
-    description, joints, _, _ = calibrated
-    names = [j.name for j in joints]
-    rest = dict(zip(description.joint_names, description.rest, strict=True))
-    with ServoBus(emu.port, 1_000_000, joints, rate_hz=100.0) as bus:
-        bus.verify()
-        bus.configure()
-        source = LiveSimulationSource(
-            Simulation(load_model(rt.DANCE)), IKMapper(description), names, 100.0
-        )
-        take = TakeWriter(tmp_path / "t.csv", names, {"rate_hz": 100.0}).open()
-        if before is not None:
-            before()
-        perf = Performance(
-            bus,
-            joints,
-            source,
-            np.array([rest[n] for n in names]),
-            PerformanceConfig(rate_hz=100.0, ramp_speed_rad_s=3.0, **config),
-            take=take,
-        )
-        stats = perf.run()
-    return stats.to_dict(), read_take(tmp_path / "t.csv")
+    stats, take = rt.perform(emu, calibrated, tmp_path, before=before, **config)
+    return stats.to_dict(), take
 
 
 def test_packet_loss_and_crc_errors_are_retried_and_counted(rt, emulator, calibrated, tmp_path):

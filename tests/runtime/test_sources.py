@@ -8,17 +8,16 @@ import pytest
 
 from puppet.errors import PuppetError
 from puppet.ik import IKMapper
-from puppet.runtime.sources import ArraySource, LiveSimulationSource, resample, simulation_rate
+from puppet.runtime.sources import ArraySource, LiveSimulationSource, check_loop_rate, resample
 from sim.engine import Simulation
 from sim.model import load_model
 
 
-def test_simulation_rate() -> None:
-    assert simulation_rate(0.001, 100.0) == 100.0
-    assert simulation_rate(0.001, 150.0) == pytest.approx(1000 / 6)
-    assert simulation_rate(0.001, 384.6) == 500.0
-    with pytest.raises(PuppetError):
-        simulation_rate(0.001, 2000.0)
+def test_loop_rate_up_to_the_step_rate_is_accepted_faster_refused() -> None:
+    for rate in (100.0, 150.0, 384.6, 1000.0):
+        check_loop_rate(0.001, rate)
+    with pytest.raises(PuppetError, match="faster than the model's step rate"):
+        check_loop_rate(0.001, 1001.0)
 
 
 def _live(rt, rate: float):
