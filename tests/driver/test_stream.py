@@ -63,13 +63,18 @@ def test_old_firmware_falls_back_to_plain_sync_read(kit):
         results = [bus.cycle(g) for g in goals]
         # hold the last goal until the horns have settled there (waited for: a loaded
         # machine runs the cycles slower or faster than the servos move)
+        # "at rest" is the same reading twice, 20 ms apart, near the goal: near the goal
+        # alone is not rest (the last tick of a move can still be on its way)
         deadline = time.monotonic() + 5.0
+        previous = None
         while True:
             last = bus.cycle(goals[-1])
-            settled = np.all(np.abs(last.present_ticks - last.goal_ticks) <= 2)
-            if (last.read_ok and settled) or time.monotonic() > deadline:
+            near = np.all(np.abs(last.present_ticks - last.goal_ticks) <= 2)
+            still = previous is not None and np.array_equal(previous, last.present_ticks)
+            if (last.read_ok and near and still) or time.monotonic() > deadline:
                 break
-            time.sleep(0.01)
+            previous = last.present_ticks if last.read_ok else None
+            time.sleep(0.02)
         counters = emu.counters()["per_instruction"]
         truth = [emu.read(j.servo_id, "present_position") for j in joints]
     assert all(not r.fast_read for r in [*results, last])
