@@ -15,6 +15,10 @@ def test_crc_matches_sdk_and_codec():
         data = [rng.randrange(256) for _ in range(rng.randrange(1, 300))]
         n = rng.randrange(len(data) + 1)
         assert fast.updateCRC(0, data, n) == sdk.updateCRC(0, data, n) == crc16(bytes(data[:n]))
+        # chained from a running CRC, odd and even lengths alike (the word table's edge)
+        start = rng.randrange(1 << 16)
+        assert fast.updateCRC(start, data, n) == sdk.updateCRC(start, data, n)
+        assert crc16(bytes(data[n:]), crc16(bytes(data[:n]))) == crc16(bytes(data))
 
 
 def test_stuffing_matches_sdk_including_ff_ff_fd():
