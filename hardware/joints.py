@@ -2,7 +2,8 @@
 
 This is the one place where a calibrated joint angle becomes a number a servo obeys, so the
 clamping to calibrated limits and the per-cycle step limit live here too: nothing reaches
-the wire that did not pass through `JointTable.clamp` and `JointTable.step_limit`.
+the wire that did not pass through `JointTable.clamp` and `JointTable.step_limit` (or
+`JointTable.limit`, which is both in one fused clip when nothing needs cutting).
 
 Conventions (X-series in position mode, 4096 ticks per turn):
 
@@ -123,6 +124,7 @@ class JointTable:
         lim = np.array([j.limit_ticks for j in self.joints], dtype=np.int64)
         self.min_ticks = lim[:, 0]
         self.max_ticks = lim[:, 1]
+        self.ticks_per_rad = self.direction * TICKS_PER_RAD  # per joint, sign included
         self.index = {n: i for i, n in enumerate(self.names)}
 
     def __len__(self) -> int:
@@ -137,7 +139,13 @@ class JointTable:
 
     def to_ticks(self, rad: np.ndarray) -> np.ndarray:
         rad = np.asarray(rad, dtype=np.float64)
-        return np.rint(self.zero_ticks + self.direction * rad * TICKS_PER_RAD).astype(np.int64)
+        return np.rint(self.zero_ticks + self.ticks_per_rad * rad).astype(np.int64)
+
+    def to_wire_ticks(self, rad: np.ndarray) -> np.ndarray:
+        """`to_ticks`, then held inside the limit ticks: the last guard before the wire."""
+        ticks = self.to_ticks(rad)
+        np.maximum(ticks, self.min_ticks, out=ticks)
+        return np.minimum(ticks, self.max_ticks, out=ticks)
 
     def to_rad(self, ticks: np.ndarray) -> np.ndarray:
         ticks = np.asarray(ticks, dtype=np.float64)
@@ -160,6 +168,31 @@ class JointTable:
             rad > self.max_rad + CLAMP_TOLERANCE_RAD
         )
         return clamped, outside
+
+    def limit(
+        self, goal: np.ndarray, previous: np.ndarray, period_s: float
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """`clamp`, then `step_limit` from ``previous``: (goal, clamped, step_limited).
+
+        Why a fused path: it runs on every cycle of the control loop, where per-call NumPy
+        overhead, not arithmetic, is the cost. Clamping into [min, max] and then into
+        [previous - step, previous + step] is one clip into their intersection (never
+        empty: ``previous`` was itself clamped). When that clip changes nothing, which is
+        every cycle of a stream that keeps inside the limits and the speed, no mask needs
+        computing; otherwise (also where a previous goal is unknown or a goal is NaN: NaN
+        propagates and compares unequal) the two steps run one after the other as
+        documented there, with their tolerances. Both paths give the same goals.
+        """
+        step = self.max_speed_rad_s * period_s
+        low = np.maximum(previous - step, self.min_rad)  # NaN where previous is unknown
+        high = np.minimum(previous + step, self.max_rad)
+        out = np.minimum(np.maximum(goal, low), high)  # NaN propagates: unequal below
+        if (out == goal).all():
+            none = np.zeros(len(self.joints), dtype=bool)
+            return out, none, none.copy()
+        clamped, outside = self.clamp(goal)
+        out, stepped = self.step_limit(clamped, previous, period_s)
+        return out, outside, stepped
 
     def max_step(self, period_s: float) -> np.ndarray:
         """Largest goal change per cycle (rad): each joint's max speed times the period."""

@@ -195,6 +195,11 @@ class ServoBus(BusSetup):
         self._last_cycle_t: float | None = None
         self._sync_param_ids = [int(i) for i in self.table.ids]
         self._index_of = {sid: i for i, sid in enumerate(self._sync_param_ids)}
+        self._index_by_id = np.full(256, -1, dtype=np.int64)  # the same, as a lookup array
+        self._index_by_id[self.table.ids] = np.arange(len(self.table))
+        # the SYNC_WRITE parameters, ID then 4-byte goal per servo, packed as they go out
+        self._goal_block = np.zeros(len(self.table), dtype=[("id", "u1"), ("ticks", "<i4")])
+        self._goal_block["id"] = self.table.ids
         self._groups: list[tuple[StatusGroupRead, StatusGroupRead]] = []
         self._flip = False
         self._plain_next = False  # after a blind fast-read failure: one plain read
@@ -328,10 +333,11 @@ class ServoBus(BusSetup):
         if len(self._groups) == 1:
             return self._groups[0][self._flip].read(fast)
         merged = ReadOutcome(fast=fast)
-        for pair in self._groups:
-            part = pair[self._flip].read(fast)
-            merged.data.update(part.data)
-            merged.errors.update(part.errors)
+        parts = [pair[self._flip].read(fast) for pair in self._groups]
+        merged.ids = np.concatenate([p.ids for p in parts])
+        merged.values = np.concatenate([p.values for p in parts])
+        merged.errors = np.concatenate([p.errors for p in parts])
+        for part in parts:
             merged.missing.extend(part.missing)
             merged.timeouts += part.timeouts
             merged.crc_errors += part.crc_errors
@@ -349,10 +355,12 @@ class ServoBus(BusSetup):
         self.counters["crc_errors"] += outcome.crc_errors
         self.counters["stale_replies"] += outcome.stale
         self.counters["fast_reads" if outcome.fast else "plain_reads"] += 1
-        for sid, data in outcome.data.items():
-            i = self._id_index(sid)
-            ticks[i] = int.from_bytes(data, "little", signed=True)
-            self._note_alert(i, outcome.errors.get(sid, 0))
+        if len(outcome.ids):
+            idx = self._index_by_id[outcome.ids]
+            ticks[idx] = outcome.values
+            if outcome.errors.any():  # rare: only then look at each ERROR byte
+                for i, error in zip(idx.tolist(), outcome.errors.tolist(), strict=True):
+                    self._note_alert(i, error)
 
     # ------------------------------------------------------------------ hardware errors
     def _note_alert(self, i: int, error_byte: int) -> None:
@@ -411,37 +419,40 @@ class ServoBus(BusSetup):
         if last is not None:
             step_s = min(max(t0 - last, self.period_s), STEP_CATCH_UP_PERIODS * self.period_s)
 
-        goal = np.array(goal_rad, dtype=np.float64, copy=True)
+        goal = np.array(goal_rad, dtype=np.float64)  # a copy: the caller keeps theirs
         if goal.shape != (n,):
             raise HardwareError(f"goal has shape {goal.shape}; expected ({n},) joints")
-        invalid = ~np.isfinite(goal)
-        if invalid.any():
+        if np.isfinite(goal).all():
+            invalid = np.zeros(n, dtype=bool)
+        else:
+            invalid = ~np.isfinite(goal)
             prev = self._prev_goal_rad
             fallback = np.where(np.isnan(prev), self.table.to_rad(self.table.min_ticks), prev)
             goal = np.where(invalid, fallback, goal)
             for i in np.flatnonzero(invalid):
                 c["invalid_goals"][names[i]] += 1
                 failures.append(f"{self.table.label(i)}: goal not finite, previous goal kept")
-        goal, clamped = self.table.clamp(goal)
-        goal, step_limited = self.table.step_limit(goal, self._prev_goal_rad, step_s)
-        ticks = np.clip(self.table.to_ticks(goal), self.table.min_ticks, self.table.max_ticks)
+        goal, clamped, step_limited = self.table.limit(goal, self._prev_goal_rad, step_s)
+        ticks = self.table.to_wire_ticks(goal)
         self._prev_goal_rad = goal
-        for i in np.flatnonzero(clamped):
-            c["clamps"][names[i]] += 1
-        for i in np.flatnonzero(step_limited):
-            c["step_limits"][names[i]] += 1
+        if clamped.any():
+            for i in np.flatnonzero(clamped):
+                c["clamps"][names[i]] += 1
+        if step_limited.any():
+            for i in np.flatnonzero(step_limited):
+                c["step_limits"][names[i]] += 1
 
         # -- write: one SYNC_WRITE naming every calibrated ID (no status comes back) ------
-        param: list[int] = []
-        for sid, t in zip(self._sync_param_ids, ticks.tolist(), strict=True):
-            param.append(sid)
-            param.extend((t & 0xFFFFFFFF).to_bytes(4, "little"))
+        block = self._goal_block
+        block["ticks"] = ticks
+        param = block.tobytes()  # the SDK copies the parameters into its packet list
         coalesce = getattr(port, "coalescing", None)
         with coalesce() if coalesce is not None else contextlib.nullcontext():
             # the goal write goes out in one system call with the read request behind it
             write_ok = True
-            step = 1 + POSITION_LEN
-            for chunk in _chunks(param, MAX_SYNC_WRITE_SERVOS * step):
+            per_packet = MAX_SYNC_WRITE_SERVOS * block.itemsize
+            for start in range(0, len(param), per_packet):
+                chunk = param[start : start + per_packet]
                 for attempt in range(self.retries + 1):
                     result = self.ph.syncWriteTxOnly(
                         port, GOAL_POSITION, POSITION_LEN, chunk, len(chunk)

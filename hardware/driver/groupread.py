@@ -10,8 +10,9 @@ parts that decide what was received:
   skipping corrupt ones (counted), so one silent servo costs only its own reading;
 - FAST_SYNC_READ: one packet, parsed segment by segment within its real length.
 
-After `read()`, ``data`` holds the IDs that answered, ``errors`` their ERROR bytes and
-``missing`` the IDs that did not. Status packets that belong to an earlier transaction
+After `read()`, ``ids``, ``values`` and ``errors`` hold the servos that answered (parallel
+arrays: a whole fast reply is decoded with one `numpy.frombuffer`) and ``missing`` the IDs
+that did not. Status packets that belong to an earlier transaction
 (answered after its timeout) are recognised and skipped: by ID for plain reads, and for
 fast reads by the order of the segments, which follows the request's ID order (the bus
 alternates between ascending and descending requests). `find_silent` pings servos one by
@@ -23,21 +24,31 @@ from __future__ import annotations
 from collections.abc import Iterable
 from dataclasses import dataclass, field
 
+import numpy as np
 from dynamixel_sdk import COMM_RX_CORRUPT, COMM_SUCCESS, GroupSyncRead
 
 PKT_ID = 4
 PKT_ERROR = 8
 PKT_PARAMETER0 = 8
 BROADCAST_ID = 0xFE
+# Register values are little-endian signed integers (Present Position is signed: a multi-turn
+# or homing-shifted position can be negative); the lengths a group read can decode.
+VALUE_DTYPES = {1: "i1", 2: "<i2", 4: "<i4"}
+_NONE = np.zeros(0, dtype=np.int64)
 
 
 @dataclass
 class ReadOutcome:
-    """What one group read got: data and ERROR bytes by ID, who is missing, what went wrong."""
+    """What one group read got: who answered, their values and ERROR bytes, who is missing.
+
+    ``ids``, ``values`` and ``errors`` are parallel arrays (one entry per servo that
+    answered) so that the bus absorbs a whole chain in a few NumPy calls.
+    """
 
     fast: bool
-    data: dict[int, bytes] = field(default_factory=dict)
-    errors: dict[int, int] = field(default_factory=dict)
+    ids: np.ndarray = field(default_factory=lambda: _NONE)
+    values: np.ndarray = field(default_factory=lambda: _NONE)
+    errors: np.ndarray = field(default_factory=lambda: _NONE)
     missing: list[int] = field(default_factory=list)
     timeouts: int = 0
     crc_errors: int = 0
@@ -48,15 +59,30 @@ class ReadOutcome:
     def ok(self) -> bool:
         return not self.missing and not self.tx_failed
 
+    def keep(self, answers: dict[int, tuple[int, int]]) -> None:
+        """Store ``{id: (value, error byte)}`` (the slow paths collect them one by one)."""
+        self.ids = np.fromiter(answers, dtype=np.int64, count=len(answers))
+        self.values = np.array([v for v, _ in answers.values()], dtype=np.int64)
+        self.errors = np.array([e for _, e in answers.values()], dtype=np.int64)
+
 
 class StatusGroupRead(GroupSyncRead):
     """`GroupSyncRead` that reports per-servo ERROR bytes and partial results."""
 
     def __init__(self, port, ph, start_address: int, data_length: int, ids: Iterable[int]):
+        if data_length not in VALUE_DTYPES:
+            raise ValueError(f"group reads decode 1, 2 or 4 bytes, not {data_length}")
         super().__init__(port, ph, start_address, data_length)
         self.ids = [int(i) for i in ids]
         for i in self.ids:
             self.addParam(i)
+        self._rank = {sid: k for k, sid in enumerate(self.ids)}
+        # a FAST_SYNC_READ reply's segments: ERROR, ID, value, CRC (the last one's CRC is
+        # the packet's); all present and in request order is the case decoded at once
+        self._segment = np.dtype(
+            [("error", "u1"), ("id", "u1"), ("value", VALUE_DTYPES[data_length]), ("crc", "<u2")]
+        )
+        self._all_in_order = bytes(self.ids)  # IDs are 0..252: one byte each
 
     def read(self, fast: bool) -> ReadOutcome:
         out = ReadOutcome(fast=fast)
@@ -75,12 +101,15 @@ class StatusGroupRead(GroupSyncRead):
             self._rx_fast(out)
         else:
             self._rx_plain(out)
-        out.missing = [i for i in self.ids if i not in out.data]
+        if len(out.ids) != len(self.ids):
+            answered = set(out.ids.tolist())
+            out.missing = [i for i in self.ids if i not in answered]
         self.last_result = not out.missing
         return out
 
     def _rx_plain(self, out: ReadOutcome) -> None:
         pending = set(self.ids)
+        answers: dict[int, tuple[int, int]] = {}
         n = self.data_length
         while pending:
             packet, result = self.ph.rxPacket(self.port, False)
@@ -96,15 +125,14 @@ class StatusGroupRead(GroupSyncRead):
             pid = packet[PKT_ID]
             data = bytes(packet[PKT_PARAMETER0 + 1 : PKT_PARAMETER0 + 1 + n])
             if pid in pending and len(data) == n:
-                out.data[pid] = data
-                out.errors[pid] = packet[PKT_ERROR]
+                answers[pid] = (int.from_bytes(data, "little", signed=True), packet[PKT_ERROR])
                 pending.discard(pid)
             else:
                 out.stale += 1  # late status of an earlier transaction (or a duplicate)
         self.port.is_using = False
+        out.keep(answers)
 
     def _rx_fast(self, out: ReadOutcome) -> None:
-        rank = {sid: k for k, sid in enumerate(self.ids)}
         while True:
             packet, result = self.ph.rxPacket(self.port, True)
             self.port.is_using = False
@@ -117,27 +145,37 @@ class StatusGroupRead(GroupSyncRead):
             if packet[PKT_ID] != BROADCAST_ID:
                 out.stale += 1  # a status of an earlier transaction, answered late: skip it
                 continue
-            segments = self._segments(packet)
-            order = [rank.get(pid, -1) for _, pid, _ in segments]
+            raw = bytes(packet)
+            body = len(raw) - PKT_PARAMETER0
+            step = self._segment.itemsize
+            if body % step == 0:
+                block = np.frombuffer(raw, self._segment, body // step, PKT_PARAMETER0)
+                if block["id"].tobytes() == self._all_in_order:
+                    out.ids = block["id"].astype(np.int64)
+                    out.values = block["value"].astype(np.int64)
+                    out.errors = block["error"].astype(np.int64)
+                    return
+            segments = self._segments(raw)
+            order = [self._rank.get(pid, -1) for _, pid, _ in segments]
             if -1 in order or order != sorted(order):
                 # Servos answer in the order the request listed them; the bus alternates that
                 # order, so a late fast reply to the previous request shows up here: skip it.
                 out.stale += 1
                 continue
             break
+        answers: dict[int, tuple[int, int]] = {}
         for err, pid, data in segments:
-            if pid not in out.data:
-                out.data[pid] = data
-                out.errors[pid] = err
+            answers.setdefault(pid, (int.from_bytes(data, "little", signed=True), err))
+        out.keep(answers)
 
-    def _segments(self, packet) -> list[tuple[int, int, bytes]]:
+    def _segments(self, packet: bytes) -> list[tuple[int, int, bytes]]:
         """(error, ID, data) per servo of a fast reply, within the packet's real length."""
         n = self.data_length
         out = []
         idx = PKT_PARAMETER0
         end = len(packet) - 2  # the last segment's CRC is the packet CRC
         while idx + 2 + n <= end:
-            out.append((packet[idx], packet[idx + 1], bytes(packet[idx + 2 : idx + 2 + n])))
+            out.append((packet[idx], packet[idx + 1], packet[idx + 2 : idx + 2 + n]))
             idx += n + 4
         return out
 

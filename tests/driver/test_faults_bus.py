@@ -179,11 +179,11 @@ def test_late_fast_reply_is_not_taken_for_the_next_one(kit):
             assert ascending.read(True).ok
             emu.set_faults(latency_s=0.015)  # this reply comes after the ~10 ms timeout
             late = ascending.read(True)
-            assert late.timeouts == 1 and not late.data
+            assert late.timeouts == 1 and len(late.ids) == 0
             emu.set_faults(latency_s=0.006)  # the next reply comes after the late one
             fresh = descending.read(True)
             assert fresh.stale == 1  # the late ascending reply was seen and skipped
-            assert fresh.ok and set(fresh.data) == set(ids)
+            assert fresh.ok and set(fresh.ids.tolist()) == set(ids)
         finally:
             port.closePort()
 

@@ -133,3 +133,29 @@ def test_a_replayed_max_speed_move_is_not_counted_as_step_limited():
         assert not mask[0] and abs(out[0] - prev) <= step + 1e-12
     out, mask = table.step_limit(np.array([step + 2 / TICKS_PER_RAD]), np.array([0.0]), 0.01)
     assert mask[0] and out[0] == step  # two ticks over the step: a real cut, counted
+
+
+def test_fused_limit_gives_what_clamp_then_step_limit_give():
+    """The per-cycle fast path (one clip) against the two documented steps, on random goals:
+    inside everything, beyond a limit, beyond the speed, NaN previous goals, both at once."""
+    rng = np.random.default_rng(7)
+    table = JointTable(
+        [joint(f"j{i}", i, direction=(1, -1)[i % 2], max_speed_rad_s=3.0) for i in range(1, 9)]
+    )
+    fast_paths = 0
+    for k in range(2000):
+        previous = rng.uniform(-1.0, 1.0, 8)
+        if k % 7 == 0:
+            previous[rng.integers(8)] = np.nan  # a joint whose torque just came on
+        spread = (0.005, 0.05, 0.5, 2.0)[k % 4]
+        goal = previous + rng.normal(0.0, spread, 8)
+        goal = np.where(np.isnan(goal), rng.uniform(-1.5, 1.5, 8), goal)
+        period = rng.uniform(0.002, 0.03)
+        out, clamped, stepped = table.limit(goal, previous, period)
+        ref, ref_clamped = table.clamp(goal)
+        ref, ref_stepped = table.step_limit(ref, previous, period)
+        np.testing.assert_array_equal(out, ref)
+        np.testing.assert_array_equal(clamped, ref_clamped)
+        np.testing.assert_array_equal(stepped, ref_stepped)
+        fast_paths += bool(np.array_equal(out, goal))
+    assert 200 < fast_paths < 1800  # both paths were taken often
