@@ -36,7 +36,7 @@ from __future__ import annotations
 import contextlib
 import logging
 import time
-from collections.abc import Sequence
+from collections.abc import Iterable, Iterator, Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -70,6 +70,25 @@ MAX_FAST_READ_SERVOS = (SDK_PACKET_MAX - wire.fast_sync_read_reply_bytes(0)) // 
 
 def _now() -> float:
     return time.perf_counter()
+
+
+@dataclass(slots=True)
+class _CycleState:
+    """One cycle between its goal and its result (streaming keeps two of these alive)."""
+
+    t0: float
+    last: float | None
+    failures: list[str] = field(default_factory=list)
+    retries: int = 0
+    goal_rad: np.ndarray | None = None
+    ticks: np.ndarray | None = None
+    clamped: np.ndarray | None = None
+    step_limited: np.ndarray | None = None
+    invalid: np.ndarray | None = None
+    fast: bool = False
+    write_ok: bool = True
+    t_sent: float | None = None
+    telemetry_joint: str | None = None
 
 
 @dataclass
@@ -400,24 +419,130 @@ class ServoBus(BusSetup):
     def cycle(self, goal_rad: np.ndarray) -> CycleResult:
         """One control cycle: clamp, step-limit, SYNC_WRITE goals, (FAST_)SYNC_READ present."""
         port = self._require_open()
+        last = self._last_cycle_t
+        gap = None if last is None else _now() - last
+        watchdog_failures = self._after_pause(gap)
+        state = self._begin(goal_rad)
+        state.failures[:0] = watchdog_failures
+        coalesce = getattr(port, "coalescing", None)
+        with coalesce() if coalesce is not None else contextlib.nullcontext():
+            # the goal write goes out in one system call with the read request behind it
+            self._write_goals(state)
+            state.t_sent = _now()
+            outcome = self._group_read(state.fast)
+        self._commit(state)
+        return self._end(state, outcome, retry=True)
+
+    def stream(self, goals: Iterable[np.ndarray]) -> Iterator[CycleResult]:
+        """`cycle` for every goal of ``goals``, pipelined: one `CycleResult` per goal.
+
+        Why: in `cycle` the host's work (limits, packets, CRCs, decoding, the result) sits
+        between one reply and the next request, where the bus idles. Here the next cycle's
+        packets are built while the current one's bytes are on the wire and sent the
+        moment its reply is complete; decoding follows while the next bytes fly. The bytes
+        on the wire are those of `cycle`, in the same order. The goals are taken one ahead
+        (``goals`` is asked for goal k+1 before result k is yielded), so this suits goals
+        that do not depend on the reading (a trajectory, a live reference). A read that
+        misses servos is reported in its result like in `cycle`, without the in-cycle
+        retry (the bus is already carrying the next cycle, which reads them again); after
+        a blind fast read the next-but-one request is a plain SYNC_READ, which names the
+        silent servo. Alerts, telemetry and watchdog checks run between two cycles.
+        Chains needing more than one read packet, or a port without `deferring`, get
+        plain `cycle` calls.
+        """
+        port = self._require_open()
+        if len(self._groups) != 1 or not hasattr(port, "deferring"):
+            for goal in goals:
+                yield self.cycle(goal)
+            return
+        in_flight: tuple[_CycleState, StatusGroupRead] | None = None
+        try:
+            for goal in goals:
+                state = self._begin(goal)
+                with port.deferring():  # built while the previous bytes fly, sent below
+                    self._write_goals(state)
+                    group = self._group_start(state.fast)
+                done = None
+                if in_flight is not None:
+                    before, before_group = in_flight
+                    in_flight = None
+                    if self._bus_wanted(before):  # a telemetry slot, an alert, a pause
+                        outcome = before_group.finish(before.fast)
+                        self._between_cycles(before, state)
+                    else:  # the next request leaves the moment this reply is in
+                        outcome = before_group.finish(
+                            before.fast, on_complete=lambda s=state: self._release(s)
+                        )
+                    done = (before, outcome)
+                if state.t_sent is None:
+                    self._release(state)
+                in_flight = (state, group)
+                if done is not None:
+                    yield self._end(*done, retry=False)
+            if in_flight is not None:
+                before, before_group = in_flight
+                in_flight = None
+                yield self._end(before, before_group.finish(before.fast), retry=False)
+        finally:
+            port.discard()  # built, never sent
+            if in_flight is not None:  # left early (break, exception, Ctrl+C): settle the bus
+                with contextlib.suppress(Exception):
+                    in_flight[1].finish(in_flight[0].fast)
+
+    def _release(self, state: _CycleState) -> None:
+        self.port.release()
+        state.t_sent = _now()
+        self._commit(state)
+
+    def _after_pause(self, gap_s: float | None) -> list[str]:
+        """After a pause longer than the armed watchdog: the check (see `_check_watchdog`)."""
+        if gap_s is None or not (self._watchdog_armed and self._watchdog_s):
+            return []
+        return self._check_watchdog(gap_s) if gap_s > self._watchdog_s else []
+
+    def _bus_wanted(self, done: _CycleState) -> bool:
+        """Whether `_between_cycles` has anything to do before the next send."""
+        now = _now()
+        pause = self._watchdog_armed and self._watchdog_s and done.t_sent is not None
+        return (
+            self._telemetry.due(now)
+            or any(not v for v in self._hw_errors.values())
+            or bool(pause and now - done.t_sent > self._watchdog_s)
+        )
+
+    def _between_cycles(self, done: _CycleState, upcoming: _CycleState) -> None:
+        """Streaming, the bus free for a moment: what `cycle` does after its read.
+
+        The watchdog check a pause calls for, Hardware Error Status of servos whose alert
+        bit came up, and a telemetry slot, each only in the time the budget leaves.
+        """
+        now = _now()
+        if done.t_sent is not None:
+            upcoming.failures.extend(self._after_pause(now - done.t_sent))
+        deadline = upcoming.t0 + self.period_s
+        if any(not v for v in self._hw_errors.values()):
+            self._read_hardware_errors(deadline)
+        now = _now()
+        if self._telemetry.due(now):
+            cost = telemetry.read_cost_s(self.baud) + port_timeout(self.port, 0, 0, 1)
+            if now + cost <= deadline:
+                i = self._telemetry.take(now)
+                upcoming.telemetry_joint = self.table.names[i]
+                self._read_telemetry(i)
+
+    def _begin(self, goal_rad: np.ndarray) -> _CycleState:
+        """The goal side of a cycle: finite, clamped, step-limited, in ticks (not yet sent)."""
         t0 = _now()
-        deadline = t0 + self.period_s
         c = self.counters
         n = len(self.table)
         names = self.table.names
-        failures: list[str] = []
-        retries = 0
-
-        last = self._last_cycle_t
-        wd = self._watchdog_s if self._watchdog_armed else None
-        if last is not None and wd and t0 - last > wd:
-            failures.extend(self._check_watchdog(t0 - last))
+        state = _CycleState(t0=t0, last=self._last_cycle_t)
         self._last_cycle_t = t0
         # The servo has had the time since the previous cycle to travel, at least one
         # period, at most STEP_CATCH_UP_PERIODS (see there).
         step_s = self.period_s
-        if last is not None:
-            step_s = min(max(t0 - last, self.period_s), STEP_CATCH_UP_PERIODS * self.period_s)
+        if state.last is not None:
+            step_s = min(max(t0 - state.last, self.period_s), STEP_CATCH_UP_PERIODS * self.period_s)
 
         goal = np.array(goal_rad, dtype=np.float64)  # a copy: the caller keeps theirs
         if goal.shape != (n,):
@@ -431,54 +556,73 @@ class ServoBus(BusSetup):
             goal = np.where(invalid, fallback, goal)
             for i in np.flatnonzero(invalid):
                 c["invalid_goals"][names[i]] += 1
-                failures.append(f"{self.table.label(i)}: goal not finite, previous goal kept")
+                state.failures.append(f"{self.table.label(i)}: goal not finite, previous goal kept")
         goal, clamped, step_limited = self.table.limit(goal, self._prev_goal_rad, step_s)
-        ticks = self.table.to_wire_ticks(goal)
-        self._prev_goal_rad = goal
         if clamped.any():
             for i in np.flatnonzero(clamped):
                 c["clamps"][names[i]] += 1
         if step_limited.any():
             for i in np.flatnonzero(step_limited):
                 c["step_limits"][names[i]] += 1
-
-        # -- write: one SYNC_WRITE naming every calibrated ID (no status comes back) ------
-        block = self._goal_block
-        block["ticks"] = ticks
-        param = block.tobytes()  # the SDK copies the parameters into its packet list
-        coalesce = getattr(port, "coalescing", None)
-        with coalesce() if coalesce is not None else contextlib.nullcontext():
-            # the goal write goes out in one system call with the read request behind it
-            write_ok = True
-            per_packet = MAX_SYNC_WRITE_SERVOS * block.itemsize
-            for start in range(0, len(param), per_packet):
-                chunk = param[start : start + per_packet]
-                for attempt in range(self.retries + 1):
-                    result = self.ph.syncWriteTxOnly(
-                        port, GOAL_POSITION, POSITION_LEN, chunk, len(chunk)
-                    )
-                    if result == COMM_SUCCESS:
-                        break
-                    self._reset_port()
-                    if attempt < self.retries:
-                        retries += 1
-                else:
-                    write_ok = False
-            if not write_ok:
-                c["write_failures"] += 1
-                failures.append(f"goal write failed: {self.ph.getTxRxResult(result)}")
-            t1 = _now()
-
-            # -- read: fast where allowed; retry only the missing, plainly, while time allows
-            present_ticks = np.full(n, np.nan)
-            outcome = self._group_read(self.fast and not self._plain_next)
+        state.goal_rad = goal
+        state.ticks = self.table.to_wire_ticks(goal)
+        state.clamped, state.step_limited, state.invalid = clamped, step_limited, invalid
+        state.fast = self.fast and not self._plain_next
         self._plain_next = False
+        return state
+
+    def _commit(self, state: _CycleState) -> None:
+        """The goals are on their way: the next step limit starts from them."""
+        self._prev_goal_rad = state.goal_rad
+
+    def _group_start(self, fast: bool) -> StatusGroupRead:
+        """Send (or, deferring, build) the read request of a one-packet chain."""
+        self._flip = not self._flip
+        group = self._groups[0][self._flip]
+        group.start(fast)
+        return group
+
+    def _write_goals(self, state: _CycleState) -> None:
+        """One SYNC_WRITE naming every calibrated ID (no status comes back), retried."""
+        port = self.port
+        block = self._goal_block
+        block["ticks"] = state.ticks
+        param = block.tobytes()  # the SDK copies the parameters into its packet list
+        per_packet = MAX_SYNC_WRITE_SERVOS * block.itemsize
+        result = COMM_SUCCESS
+        for start in range(0, len(param), per_packet):
+            chunk = param[start : start + per_packet]
+            for attempt in range(self.retries + 1):
+                result = self.ph.syncWriteTxOnly(
+                    port, GOAL_POSITION, POSITION_LEN, chunk, len(chunk)
+                )
+                if result == COMM_SUCCESS:
+                    break
+                self._reset_port()
+                if attempt < self.retries:
+                    state.retries += 1
+            else:
+                state.write_ok = False
+        if not state.write_ok:
+            self.counters["write_failures"] += 1
+            state.failures.append(f"goal write failed: {self.ph.getTxRxResult(result)}")
+
+    def _end(self, state: _CycleState, outcome: ReadOutcome, retry: bool) -> CycleResult:
+        """Decode the reading, name what failed, alerts and telemetry in the time left."""
+        port = self.port
+        c = self.counters
+        names = self.table.names
+        failures = state.failures
+        deadline = state.t0 + self.period_s
+        present_ticks = np.full(len(self.table), np.nan)
         self._absorb(outcome, present_ticks)
         used_fast = outcome.fast
         missing = outcome.missing
         blind = outcome.fast and bool(missing)  # a broken fast reply names nobody
+        if not retry and len(outcome.ids):
+            blind = False  # streaming: the servos that did answer name the missing ones
         tries = 0
-        while missing and tries < self.retries:
+        while retry and missing and tries < self.retries:
             cost = port_timeout(
                 port,
                 wire.sync_read_request_bytes(len(missing)),
@@ -488,7 +632,7 @@ class ServoBus(BusSetup):
             if _now() + cost > deadline:
                 break
             tries += 1
-            retries += 1
+            state.retries += 1
             outcome = self._subset_read([self._id_index(s) for s in missing], fast=False)
             self._absorb(outcome, present_ticks)
             missing = outcome.missing
@@ -496,17 +640,19 @@ class ServoBus(BusSetup):
         if missing:
             c["read_failures"] += 1
             silent: list[int] = []
-            unchecked: list[int] = []
+            unchecked: list[int] = list(missing) if (blind and not retry) else []
             if blind:
-                # No per-servo answer at all: ping within the budget to name the silent one,
-                # and read plainly next cycle (a SYNC_READ names whoever does not answer).
-                ping_cost = port_timeout(port, *wire.ping_bytes(), 1)
-                silent, unchecked, codes = find_silent(
-                    self.ph, port, missing, deadline, _now, ping_cost
-                )
-                c["silent_pings"] += len(missing) - len(unchecked)
-                for code in codes:
-                    self._count_comm(code)
+                # No per-servo answer at all: read plainly next time (a SYNC_READ names
+                # whoever does not answer) and, when the bus is ours, ping within the
+                # budget to name the silent one now.
+                if retry:
+                    ping_cost = port_timeout(port, *wire.ping_bytes(), 1)
+                    silent, unchecked, codes = find_silent(
+                        self.ph, port, missing, deadline, _now, ping_cost
+                    )
+                    c["silent_pings"] += len(missing) - len(unchecked)
+                    for code in codes:
+                        self._count_comm(code)
                 self._plain_next = True
             for sid in missing:
                 i = self._id_index(sid)
@@ -514,7 +660,11 @@ class ServoBus(BusSetup):
                 if sid in silent:
                     why = "silent (no answer to ping)"
                 elif sid in unchecked:
-                    why = "no status (not pinged: cycle budget spent)"
+                    why = (
+                        "no status (not pinged: cycle budget spent)"
+                        if retry
+                        else "no status (not pinged: streaming; the next plain read names it)"
+                    )
                 elif blind:
                     why = "no status (answers ping)"
                 else:
@@ -523,13 +673,14 @@ class ServoBus(BusSetup):
         t2 = _now()
 
         # -- alerts: read Hardware Error Status once per newly alerting servo ---------------
-        if any(not v for v in self._hw_errors.values()):
+        # (streaming: the next cycle is already on the wire; see _between_cycles)
+        if retry and any(not v for v in self._hw_errors.values()):
             self._read_hardware_errors(deadline)
 
         # -- slow telemetry, only in the time left ----------------------------------------
-        tele_joint = None
+        tele_joint = state.telemetry_joint
         now = _now()
-        if self._telemetry.due(now):
+        if retry and self._telemetry.due(now):
             cost = telemetry.read_cost_s(self.baud) + port_timeout(port, 0, 0, 1)
             if now + cost <= deadline:
                 i = self._telemetry.take(now)
@@ -538,25 +689,26 @@ class ServoBus(BusSetup):
 
         t3 = _now()
         c["cycles"] += 1
-        c["retries"] += retries
-        overrun = t3 - t0 > self.period_s
+        c["retries"] += state.retries
+        overrun = t3 - state.t0 > self.period_s
         c["overruns"] += overrun
+        t_sent = state.t_sent if state.t_sent is not None else state.t0
         return CycleResult(
-            goal_ticks=ticks,
+            goal_ticks=state.ticks,
             present_rad=self.table.to_rad(present_ticks),
             present_ticks=present_ticks,
-            clamped=clamped,
-            step_limited=step_limited,
+            clamped=state.clamped,
+            step_limited=state.step_limited,
             read_ok=not missing,
             failures=failures,
-            retries=retries,
+            retries=state.retries,
             hardware_errors=self._named_errors(),
-            t_write_s=t1 - t0,
-            t_read_s=t2 - t1,
-            t_total_s=t3 - t0,
+            t_write_s=t_sent - state.t0,
+            t_read_s=t2 - t_sent,
+            t_total_s=t3 - state.t0,
             fast_read=used_fast,
-            write_ok=write_ok,
-            invalid_goal=invalid,
+            write_ok=state.write_ok,
+            invalid_goal=state.invalid,
             overrun=overrun,
             telemetry_joint=tele_joint,
         )

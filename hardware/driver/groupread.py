@@ -21,7 +21,7 @@ one to name the one that is really gone when a read tells nothing (a corrupt fas
 
 from __future__ import annotations
 
-from collections.abc import Iterable
+from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -83,17 +83,37 @@ class StatusGroupRead(GroupSyncRead):
             [("error", "u1"), ("id", "u1"), ("value", VALUE_DTYPES[data_length]), ("crc", "<u2")]
         )
         self._all_in_order = bytes(self.ids)  # IDs are 0..252: one byte each
+        self._tx_result = COMM_SUCCESS
+        self._on_complete: Callable[[], None] | None = None
 
     def read(self, fast: bool) -> ReadOutcome:
-        out = ReadOutcome(fast=fast)
+        self.start(fast)
+        return self.finish(fast)
+
+    def start(self, fast: bool) -> int:
+        """Send the request (FAST_SYNC_READ or SYNC_READ); `finish` collects the replies.
+
+        Split so that a streaming bus can build the request while the previous reply is
+        still on the wire (the port defers the bytes) and decode after the next send.
+        """
         expecting = getattr(self.port, "expecting", None)
         if expecting is not None:
             with expecting(1 if fast else len(self.ids)):
                 result = self.fastSyncReadTxPacket() if fast else self.txPacket()
         else:
             result = self.fastSyncReadTxPacket() if fast else self.txPacket()
-        if result != COMM_SUCCESS:
+        self._tx_result = result
+        return result
+
+    def finish(self, fast: bool, on_complete: Callable[[], None] | None = None) -> ReadOutcome:
+        """Collect the replies. ``on_complete`` runs the moment the reply's last byte is in
+        (or the wait ended), before any decoding: a streaming bus sends its next request
+        there, so decoding overlaps the next cycle's wire time."""
+        self._on_complete = on_complete
+        out = ReadOutcome(fast=fast)
+        if self._tx_result != COMM_SUCCESS:
             self.port.is_using = False
+            self._complete()
             out.tx_failed = True
             out.missing = list(self.ids)
             return out
@@ -106,6 +126,11 @@ class StatusGroupRead(GroupSyncRead):
             out.missing = [i for i in self.ids if i not in answered]
         self.last_result = not out.missing
         return out
+
+    def _complete(self) -> None:
+        callback, self._on_complete = self._on_complete, None
+        if callback is not None:
+            callback()
 
     def _rx_plain(self, out: ReadOutcome) -> None:
         pending = set(self.ids)
@@ -130,6 +155,7 @@ class StatusGroupRead(GroupSyncRead):
             else:
                 out.stale += 1  # late status of an earlier transaction (or a duplicate)
         self.port.is_using = False
+        self._complete()
         out.keep(answers)
 
     def _rx_fast(self, out: ReadOutcome) -> None:
@@ -137,6 +163,7 @@ class StatusGroupRead(GroupSyncRead):
             packet, result = self.ph.rxPacket(self.port, True)
             self.port.is_using = False
             if result != COMM_SUCCESS:
+                self._complete()
                 if result == COMM_RX_CORRUPT and self.port.packet_timeout != 0:
                     out.crc_errors += 1
                 else:
@@ -151,6 +178,7 @@ class StatusGroupRead(GroupSyncRead):
             if body % step == 0:
                 block = np.frombuffer(raw, self._segment, body // step, PKT_PARAMETER0)
                 if block["id"].tobytes() == self._all_in_order:
+                    self._complete()  # this request's reply, complete: the bus is free
                     out.ids = block["id"].astype(np.int64)
                     out.values = block["value"].astype(np.int64)
                     out.errors = block["error"].astype(np.int64)
@@ -163,6 +191,7 @@ class StatusGroupRead(GroupSyncRead):
                 out.stale += 1
                 continue
             break
+        self._complete()
         answers: dict[int, tuple[int, int]] = {}
         for err, pid, data in segments:
             answers.setdefault(pid, (int.from_bytes(data, "little", signed=True), err))

@@ -61,6 +61,8 @@ DEFAULT_MARGIN_S = 0.003  # host scheduling + servo processing, on top of the wi
 # Polling window around a reply's due time: a sleeping reader pays the scheduler's wake-up
 # latency (large on a loaded machine); polling briefly when the bytes are due avoids it.
 DEFAULT_SPIN_S = 0.0003
+# A write the OS does not take within this (plus the bytes' wire time) is a dead adapter.
+WRITE_STALL_S = 0.5
 
 
 class TimedPortHandler(PortHandler):
@@ -86,6 +88,9 @@ class TimedPortHandler(PortHandler):
         self._fd: int | None = None
         self._hold = False  # see coalescing()
         self._held = b""
+        self._deferring = False  # see deferring()
+        self._deferred = b""
+        self._deferred_timing: tuple[float, float, float, int] | None = None
         self.timeouts = 0  # packet timeouts that fired (any read)
 
     # -- clock: monotonic, in the SDK's milliseconds ----------------------------------
@@ -150,8 +155,75 @@ class TimedPortHandler(PortHandler):
                 held, self._held = self._held, b""
                 self._send(held)
 
+    @contextlib.contextmanager
+    def deferring(self) -> Iterator[None]:
+        """Build the next transaction's packets now; `release` sends them later, at once.
+
+        A streaming bus builds cycle k+1 while cycle k's reply is still arriving, so for
+        the packets written inside this block: the bytes are kept, not sent; the input is
+        not flushed (it holds the reply being read) but flushed at `release`; the packet
+        timeout they set is kept for `release` (its clock starts when the bytes leave);
+        and the transaction in flight keeps its own timeout and busy flag.
+        """
+        saved = (
+            self.packet_start_time,
+            self.packet_timeout,
+            self._spin_from,
+            self._spin_until,
+            self._last_tx_bytes,
+            self.is_using,
+        )
+        self._deferring = True
+        self._deferred = b""
+        self.is_using = False
+        try:
+            yield
+        finally:
+            self._deferring = False
+            self._deferred_timing = (
+                self.packet_timeout,
+                self._spin_from,
+                self._spin_until,
+                self._last_tx_bytes,
+            )
+            (
+                self.packet_start_time,
+                self.packet_timeout,
+                self._spin_from,
+                self._spin_until,
+                self._last_tx_bytes,
+                self.is_using,
+            ) = saved
+
+    def release(self) -> None:
+        """Send what `deferring` kept, in one system call; its timeout starts now."""
+        data, self._deferred = self._deferred, b""
+        timing, self._deferred_timing = self._deferred_timing, None
+        if self.ser is not None:
+            self.ser.reset_input_buffer()  # what the SDK's txPacket does before each packet
+        if data:
+            self._send(data)
+        self.packet_start_time = self.getCurrentTime()
+        if timing is not None:
+            self.packet_timeout, self._spin_from, self._spin_until, self._last_tx_bytes = timing
+        self.is_using = True
+
+    def discard(self) -> None:
+        """Drop deferred packets that will not be sent (a stream left early)."""
+        self._deferred = b""
+        self._deferred_timing = None
+
+    def clearPort(self) -> None:
+        if self._deferring:
+            return  # the reply in flight is still being read; release() flushes
+        super().clearPort()
+
     def writePort(self, packet) -> int:
         data = bytes(packet)
+        if self._deferring:
+            self._deferred += data
+            self._last_tx_bytes = len(self._deferred)
+            return len(data)
         if self._hold and not self._held:
             self._held = data  # the next packet carries it
             self._last_tx_bytes = len(data)
@@ -166,6 +238,43 @@ class TimedPortHandler(PortHandler):
         return self._send(data)
 
     def _send(self, data: bytes) -> int:
+        """Write all of ``data``; a stalled adapter is an error within a bounded time.
+
+        Straight to the file descriptor: pyserial's write also waits in select() for the
+        port to become writable again after every write, which costs the loop tens of
+        microseconds per packet and, with no write timeout, can hang forever on an
+        adapter that stopped draining.
+        """
+        if self._fd is None:
+            return self._send_pyserial(data)
+        view = memoryview(data)
+        deadline = None
+        try:
+            while view:
+                with contextlib.suppress(BlockingIOError):  # full: wait below
+                    view = view[os.write(self._fd, view) :]
+                if view:
+                    now = time.monotonic()
+                    if deadline is None:
+                        deadline = (
+                            now
+                            + WRITE_STALL_S
+                            + len(data) * wire.byte_time_s(self.baudrate or 9600)
+                        )
+                    if now > deadline:
+                        raise HardwareError(
+                            f"serial port {self.port_name}: write stalled ({len(view)} of "
+                            f"{len(data)} bytes not taken); is the adapter still plugged in?"
+                        )
+                    select.select([], [self._fd], [], deadline - now)
+        except OSError as exc:
+            raise HardwareError(
+                f"serial port {self.port_name}: write failed ({exc}); is the adapter still "
+                "plugged in?"
+            ) from None
+        return len(data)
+
+    def _send_pyserial(self, data: bytes) -> int:
         try:
             return self.ser.write(data)
         except (serial.SerialException, OSError) as exc:
@@ -209,6 +318,8 @@ class TimedPortHandler(PortHandler):
         self.packet_timeout = 0
         self._hold = False
         self._held = b""  # a held goal write is dropped, never sent late
+        self._deferring = False
+        self.discard()
         if self.ser is not None and self.is_open:
             with contextlib.suppress(Exception):
                 self.ser.reset_input_buffer()

@@ -1,0 +1,144 @@
+"""`ServoBus.stream`: the pipelined cycle puts the bytes of `cycle` on the wire, one ahead."""
+
+import time
+
+import numpy as np
+import pytest
+
+from hardware.errors import HardwareError
+
+
+def trajectory(n_joints: int, n_cycles: int, rate_hz: float = 100.0) -> np.ndarray:
+    t = np.arange(n_cycles)[:, None] / rate_hz
+    amplitude = np.linspace(0.4, -0.4, n_joints)[None, :]  # starts where the joints are (0)
+    return amplitude * np.sin(2 * np.pi * 0.7 * t)
+
+
+def goal_history(emu, joints) -> list[list[int]]:
+    return [[v for _, v in emu.history(j.servo_id, "goal_position")] for j in joints]
+
+
+def test_every_goal_arrives_in_order_with_one_write_and_one_read_each(kit):
+    joints = kit.make_joints(range(1, 17))
+    goals = trajectory(16, 300)
+    with kit.emulated(kit.specs_for(joints)) as emu, kit.streaming(emu.port, joints) as bus:
+        before = emu.counters()["per_instruction"]
+        results = list(bus.stream(iter(goals)))
+        after = emu.counters()["per_instruction"]
+        assert len(results) == len(goals)
+        sent = np.array([r.goal_ticks for r in results])
+        assert np.array_equal(sent, [bus.table.to_ticks(g) for g in goals])
+        for k, history in enumerate(goal_history(emu, joints)):
+            # one write before torque on (goal := present), then exactly one per cycle
+            assert history[1:] == sent[:, k].tolist()
+        # the same packets as `cycle`: one SYNC_WRITE and one FAST_SYNC_READ per goal
+        # (plus the telemetry reads interleaved between cycles, each a plain READ)
+        assert after["SYNC_WRITE"] - before.get("SYNC_WRITE", 0) == len(goals)
+        assert after["FAST_SYNC_READ"] - before.get("FAST_SYNC_READ", 0) == len(goals)
+        assert all(r.fast_read for r in results)
+        # every reading is the servos' own: NaN only where the result says it failed
+        for r in results:
+            assert r.read_ok == bool(np.isfinite(r.present_rad).all())
+            assert len(r.failures) >= int(np.isnan(r.present_rad).sum())
+        assert sum(r.read_ok for r in results) >= 290
+        # what was read follows what was sent (the horns trail the goals by a few cycles)
+        readings = np.array([r.present_ticks for r in results if r.read_ok])
+        assert np.ptp(readings[:, 0]) > 100
+        assert bus.counters["cycles"] >= len(goals)
+
+
+def test_the_next_goal_is_on_the_wire_before_the_result_is_handed_over(kit):
+    """One ahead, and only one: when result k arrives, goal k+1 has been sent, k+2 not."""
+    joints = kit.make_joints(range(1, 5))
+    goals = trajectory(4, 30) + np.arange(30)[:, None] * 1e-3  # every goal distinct
+    with kit.emulated(kit.specs_for(joints)) as emu, kit.streaming(emu.port, joints) as bus:
+        expected = [bus.table.to_ticks(g)[0] for g in goals]
+        for k, _result in enumerate(bus.stream(iter(goals))):
+            if k in (3, 17):
+                time.sleep(0.02)  # the bytes already written reach the emulator
+                history = goal_history(emu, joints[:1])[0]
+                assert history[-1] == expected[k + 1]
+                assert history[1:] == expected[: k + 2]
+
+
+def test_leaving_early_settles_the_bus_and_sends_nothing_more(kit):
+    joints = kit.make_joints(range(1, 7))
+    goals = trajectory(6, 100)
+    with kit.emulated(kit.specs_for(joints)) as emu, kit.streaming(emu.port, joints) as bus:
+        for k, result in enumerate(bus.stream(iter(goals))):
+            assert result.read_ok or result.failures
+            if k == 4:
+                break
+        time.sleep(0.02)
+        history = goal_history(emu, joints)[0]
+        assert len(history) == 1 + 6  # goals 0..5: the sixth left before the fifth result
+        stale = bus.counters["stale_replies"]
+        # the sixth reply was collected when the stream closed: the next cycle is clean
+        later = bus.cycle(goals[5])
+        assert later.read_ok
+        assert bus.counters["stale_replies"] == stale
+        assert not later.step_limited.any()  # the step limit starts from the goal sent
+
+
+def test_a_bad_goal_mid_stream_raises_and_leaves_the_bus_usable(kit):
+    joints = kit.make_joints(range(1, 5))
+    goals = [np.zeros(4), np.full(4, 0.01), np.zeros(3), np.zeros(4)]
+    with kit.emulated(kit.specs_for(joints)) as emu, kit.streaming(emu.port, joints) as bus:
+        got = []
+        with pytest.raises(HardwareError, match=r"shape \(3,\)"):
+            for result in bus.stream(iter(goals)):
+                got.append(result)
+        assert len(got) == 1  # the second was in flight when the third failed
+        time.sleep(0.02)
+        assert len(goal_history(emu, joints)[0]) == 1 + 2
+        assert bus.cycle(np.full(4, 0.01)).read_ok
+
+
+def test_an_unplugged_servo_is_named_while_streaming(kit):
+    joints = kit.make_joints(range(1, 9))
+    goals = np.zeros((60, 8))
+    with kit.emulated(kit.specs_for(joints)) as emu, kit.streaming(emu.port, joints) as bus:
+        results = []
+        for k, result in enumerate(bus.stream(iter(goals))):
+            results.append(result)
+            if k == 20:
+                emu.inject(5, "unplug")
+        emu.inject(5, "replug")
+        assert all(r.read_ok for r in results[:20])
+        after = results[22:]  # requests built after the unplug
+        for r in after:
+            assert np.isnan(r.present_rad[4]) and "servo 5 (j5): no status" in r.failures
+        # exactly servo 5, the others read (a loaded machine may lose the odd reply)
+        exact = [r for r in after if r.failures == ["servo 5 (j5): no status"]]
+        assert len(exact) >= 0.9 * len(after)
+        assert all(np.isfinite(np.delete(r.present_rad, 4)).all() for r in exact)
+        assert bus.counters["missed_reads"]["j5"] >= len(after)
+
+
+def test_a_lost_fast_reply_is_said_so_and_the_next_plain_read_names_the_silent_one(kit):
+    joints = kit.make_joints(range(1, 5))
+    goals = np.zeros((40, 4))
+    with kit.emulated(kit.specs_for(joints)) as emu, kit.streaming(emu.port, joints) as bus:
+        results = []
+        for k, result in enumerate(bus.stream(iter(goals))):
+            results.append(result)
+            # requests are built one ahead: those built after result 10 (12 and 13) are
+            # lost, those built after result 12 (14 on) arrive
+            if k == 10:
+                emu.inject(3, "unplug")
+                emu.set_faults(drop=1.0)  # every instruction lost: replies time out
+            if k == 12:
+                emu.set_faults()
+        emu.inject(3, "replug")
+    for r in results[12:14]:  # a lost fast reply names nobody: said so, never silently
+        assert r.fast_read and len(r.failures) == 4
+        assert all("not pinged: streaming" in f for f in r.failures)
+        assert np.isnan(r.present_rad).all()
+    plain = results[14:16]  # after each blind read, a plain SYNC_READ names who is gone
+    assert not any(r.fast_read for r in plain)
+    assert all("servo 3 (j3): no status" in r.failures for r in plain)
+    exact = [r for r in plain if r.failures == ["servo 3 (j3): no status"]]
+    assert exact and np.isfinite(np.delete(exact[0].present_rad, 2)).all()
+    fast = results[16:]  # then fast again, naming servo 3 by its absence
+    assert all(r.fast_read and "servo 3 (j3): no status" in r.failures for r in fast)
+    assert sum(r.failures == ["servo 3 (j3): no status"] for r in fast) >= 0.9 * len(fast)
