@@ -446,7 +446,9 @@ class ServoBus(BusSetup):
         misses servos is reported in its result like in `cycle`, without the in-cycle
         retry (the bus is already carrying the next cycle, which reads them again); after
         a blind fast read the next-but-one request is a plain SYNC_READ, which names the
-        silent servo. Alerts, telemetry and watchdog checks run between two cycles.
+        silent servo. Alerts, telemetry and watchdog checks run between two cycles. When
+        ``goals`` raises (or gives a bad goal), the result of the cycle already sent is
+        yielded first and the error follows.
         Chains needing more than one read packet, or a port without `deferring`, get
         plain `cycle` calls.
         """
@@ -456,9 +458,21 @@ class ServoBus(BusSetup):
                 yield self.cycle(goal)
             return
         in_flight: tuple[_CycleState, StatusGroupRead] | None = None
+        goals = iter(goals)
         try:
-            for goal in goals:
-                state = self._begin(goal)
+            while True:
+                try:
+                    state = self._begin(next(goals))
+                except StopIteration:
+                    break
+                except BaseException:
+                    # the goals ran into an error (or a bad goal): what was sent is
+                    # reported first, so that a recording keeps every goal that left
+                    if in_flight is not None:
+                        before, before_group = in_flight
+                        in_flight = None
+                        yield self._end(before, before_group.finish(before.fast), retry=False)
+                    raise
                 with port.deferring():  # built while the previous bytes fly, sent below
                     self._write_goals(state)
                     group = self._group_start(state.fast)

@@ -32,6 +32,7 @@ Fault policy (``"fault"``):
 
 from __future__ import annotations
 
+import collections
 import contextlib
 import math
 import signal
@@ -44,7 +45,7 @@ import numpy as np
 
 from hardware.errors import HardwareError
 from hardware.joints import JointServo, JointTable
-from puppet.runtime.clock import Stopwatch
+from puppet.runtime.clock import Stopwatch, cpu_ns, wall_ns
 from puppet.runtime.ramp import DEFAULT_RAMP_SPEED_RAD_S, min_jerk_ramp
 from puppet.runtime.schedule import DEFAULT_SPIN_S, FixedRateSchedule, Tick
 from puppet.runtime.sources import ReferenceSource
@@ -71,6 +72,10 @@ class PerformanceConfig:
     keep_going: bool = False
     silent_s: float = 0.25
     spin_s: float | None = None  # None: min(1 ms, a quarter of the period), see schedule
+    # The dance goes through the driver's pipelined `stream` (the next frame is computed
+    # and its packets built while the current cycle's bytes are on the wire; each result
+    # is handled one cycle later). False: one `cycle` call per frame, in turn.
+    pipelined_bus: bool = True
 
     @property
     def spin(self) -> float:
@@ -178,17 +183,24 @@ class Performance:
 
     # --- one cycle ---------------------------------------------------------------------
     def _cycle(self, goal: np.ndarray, tick: Tick) -> Any:
+        with self.watch.section("bus"):
+            result = self.bus.cycle(self._masked(goal))
+        self._sent(result, tick)
+        return result
+
+    def _masked(self, goal: np.ndarray) -> np.ndarray:
         goal = np.array(goal, dtype=float)
         goal[self._faulted] = np.nan  # the bus holds a faulted joint at its previous goal
-        with self.watch.section("bus"):
-            result = self.bus.cycle(goal)
+        return goal
+
+    def _sent(self, result: Any, tick: Tick) -> None:
+        """A cycle's result is in: what was sent, faults, the caller's hook."""
         sent = self.table.to_rad(np.asarray(result.goal_ticks))
         self._previous_goal = self._last_goal
         self._last_goal = sent
         self._check_faults(result)
         if self.on_cycle is not None:
             self.on_cycle(self.phase, tick, result)
-        return result
 
     def _check_faults(self, result: Any) -> None:
         names = self.table.names
@@ -251,31 +263,58 @@ class Performance:
         self.phase = "dance"
         cfg = self.config
         limit = round(cfg.duration_s * cfg.rate_hz) if cfg.duration_s else None
-        start_index: int | None = None
-        last_k = -1
-        skip = 0
-        while not (self.stop.requested or self._fault_stop):
-            tick = schedule.wait()
-            if start_index is None:
-                # Deadlines missed between the ramp in and the first frame belong to neither
-                # the ramp nor the dance's frames; count them with the ramps' overruns.
-                self.stats.ramp_overruns += tick.skipped
-                start_index = tick.index
-                skip = 0
-            else:
-                skip = tick.skipped
-            k = tick.index - start_index
-            if limit is not None and k >= limit:
-                # Only deadlines inside the dance count as lost frames.
-                self.stats.overruns += max(0, limit - last_k - 1)
+        frames: collections.deque[tuple[Tick, int, int]] = collections.deque()
+        in_goals = [0, 0]  # wall, CPU ns spent in goals() (waiting, reference), not the bus
+
+        def goals() -> Iterator[np.ndarray]:
+            start_index: int | None = None
+            last_k = -1
+            while not (self.stop.requested or self._fault_stop):
+                wall, cpu = wall_ns(), cpu_ns()
+                tick = schedule.wait()
+                if start_index is None:
+                    # Deadlines missed between the ramp in and the first frame belong to
+                    # neither the ramp nor the dance's frames; count them with the ramps'.
+                    self.stats.ramp_overruns += tick.skipped
+                    start_index = tick.index
+                    skip = 0
+                else:
+                    skip = tick.skipped
+                k = tick.index - start_index
+                if limit is not None and k >= limit:
+                    # Only deadlines inside the dance count as lost frames.
+                    self.stats.overruns += max(0, limit - last_k - 1)
+                    return
+                remaining = self.source.remaining
+                goal = self.source.next(skip)
+                if goal is None:
+                    self.stats.overruns += min(skip, remaining) if remaining is not None else 0
+                    return
+                last_k = k
+                frames.append((tick, k, skip))
+                goal = self._masked(goal)
+                in_goals[0] += wall_ns() - wall
+                in_goals[1] += cpu_ns() - cpu
+                yield goal
+
+        stream = getattr(self.bus, "stream", None)
+        if cfg.pipelined_bus and stream is not None:
+            results = stream(goals())
+        else:
+            results = (self.bus.cycle(goal) for goal in goals())
+        while True:
+            before = (wall_ns(), cpu_ns(), in_goals[0], in_goals[1])
+            result = next(results, None)
+            # the bus's share of that step: all of it but what goals() spent
+            self.watch.add(
+                "bus",
+                wall_ns() - before[0] - (in_goals[0] - before[2]),
+                cpu_ns() - before[1] - (in_goals[1] - before[3]),
+            )
+            if result is None:
                 break
-            remaining = self.source.remaining
-            goal = self.source.next(skip)
-            if goal is None:
-                self.stats.overruns += min(skip, remaining) if remaining is not None else 0
-                break
-            last_k = k
-            result = self._cycle(goal, tick)
+            tick, k, skip = frames.popleft()
+            self._sent(result, tick)
             present = np.asarray(result.present_rad, dtype=float)
             t = k / cfg.rate_hz
             with self.watch.section("record"):

@@ -88,7 +88,7 @@ def test_a_bad_goal_mid_stream_raises_and_leaves_the_bus_usable(kit):
         with pytest.raises(HardwareError, match=r"shape \(3,\)"):
             for result in bus.stream(iter(goals)):
                 got.append(result)
-        assert len(got) == 1  # the second was in flight when the third failed
+        assert len(got) == 2  # the second, in flight when the third failed, came first
         time.sleep(0.02)
         assert len(goal_history(emu, joints)[0]) == 1 + 2
         assert bus.cycle(np.full(4, 0.01)).read_ok
