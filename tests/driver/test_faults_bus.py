@@ -124,6 +124,59 @@ def test_lossy_link_every_failure_counted_none_unreported(kit, tmp_path):
     assert bus.telemetry, "telemetry still got its slots on a lossy link"
 
 
+def test_lossy_link_for_60_seconds_of_pipelined_streaming(kit, tmp_path):
+    """The dance's path (`ServoBus.stream`) at 100 Hz on absolute deadlines for a real
+    60 s, 2 % of instructions dropped and 1 % of replies corrupt: the stream completes;
+    every unread servo is NaN and named in its cycle; the driver's timeout and CRC counts
+    match what the emulator did; the emulator missed exactly the goal writes it dropped."""
+    n, rate_hz, seconds = 12, 100.0, 60.0
+    cycles = int(rate_hz * seconds)
+    joints = kit.make_joints(range(1, n + 1))
+    t = np.arange(cycles)[:, None] / rate_hz
+    goals = np.linspace(0.3, -0.3, n)[None, :] * np.sin(2 * np.pi * 0.5 * t)
+
+    def paced():
+        start = time.monotonic()
+        for k, goal in enumerate(goals):
+            delay = start + k / rate_hz - time.monotonic()
+            if delay > 0:
+                time.sleep(delay)
+            yield goal
+
+    emu_cm = kit.emulated(kit.specs_for(joints), seed=11)
+    with emu_cm as emu, kit.streaming(emu.port, joints, telemetry_hz=10.0) as bus:
+        emu.set_faults(drop=0.02, corrupt=0.01)
+        started = time.monotonic()
+        results = list(bus.stream(paced()))
+        elapsed = time.monotonic() - started
+        emu.set_faults()
+        counters = emu.counters()
+        history = [v for _, v in emu.history(joints[0].servo_id, "goal_position")]
+    assert len(results) == cycles and elapsed >= seconds - 0.1
+    c = bus.counters
+    unread = 0
+    for r in results:
+        nan = np.flatnonzero(np.isnan(r.present_rad))
+        assert {bus.table.label(i) for i in nan} == {f.split(":")[0] for f in r.failures}
+        assert r.read_ok == (len(nan) == 0)
+        unread += len(nan)
+    assert unread == sum(c["missed_reads"].values()) > 0
+    assert c["read_failures"] == sum(not r.read_ok for r in results) > 0
+    # goal writes: one SYNC_WRITE per cycle left; the emulator heard all but those it dropped
+    received = counters["per_instruction"]["SYNC_WRITE"]
+    assert received == len(history) - 1
+    writes_lost = cycles - received
+    assert 0 < writes_lost < 0.05 * cycles
+    assert set(history[1:]) <= {int(x) for x in (r.goal_ticks[0] for r in results)}
+    # every other dropped instruction was a read that timed out, and was counted
+    slack = 3 + cycles // 500  # a reply late on a loaded machine may look lost
+    reads_lost = counters["dropped"] - writes_lost
+    assert reads_lost > 0 and counters["corrupted"] > 0
+    assert reads_lost <= c["timeouts"] <= reads_lost + slack
+    assert counters["corrupted"] - slack <= c["crc_errors"] <= counters["corrupted"]
+    assert bus.telemetry, "telemetry still got its slots on a lossy link"
+
+
 def test_overload_reported_by_joint_and_recovered_when_asked(kit):
     joints = kit.make_joints(range(1, 5))
     goal = np.zeros(4)
