@@ -8,7 +8,9 @@ it), runs `ServoBus.cycle` back to back (no sleeping) and prints, side by side i
 - for both loops the driver offers: ``cycle`` (one call per cycle: the host's work sits
   between a reply and the next request) and ``stream`` (`ServoBus.stream`, pipelined: the
   next packets are built while the bytes fly and leave the moment the reply is in);
-- CPU time per cycle of this (host) process, and the mean write / read / total times;
+- CPU time per cycle of this (host) process, and the mean write / read / total times
+  of one cycle (`CycleResult` times; in ``stream`` a cycle's write time includes waiting
+  for the previous reply, and its total overlaps the next cycle, so only cycles/s add up);
 - beside them, two references measured in the same run on the same emulator: "bare SDK"
   (the same write + fast read with dynamixel-sdk alone, busy-polling) and "no host"
   (the same bytes, built once, written and read back with raw os.write/os.read: what the
