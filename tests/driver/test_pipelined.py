@@ -142,3 +142,26 @@ def test_a_lost_fast_reply_is_said_so_and_the_next_plain_read_names_the_silent_o
     fast = results[16:]  # then fast again, naming servo 3 by its absence
     assert all(r.fast_read and "servo 3 (j3): no status" in r.failures for r in fast)
     assert sum(r.failures == ["servo 3 (j3): no status"] for r in fast) >= 0.9 * len(fast)
+
+
+def test_streamed_goals_keep_inside_the_limits_and_the_step_limit(kit):
+    """The same guards as `cycle`: a stream that jumps and leaves the limits is clamped and
+    slowed to the joints' max speed before anything reaches the wire."""
+    joints = kit.make_joints(range(1, 5))
+    goals = np.zeros((60, 4))
+    goals[10:, 0] = 3.0  # beyond +1.2 rad, and a jump
+    goals[10:, 1] = -0.9  # inside the limits, but a jump
+    with kit.emulated(kit.specs_for(joints)) as emu, kit.streaming(emu.port, joints) as bus:
+        results = list(bus.stream(iter(goals)))
+        history = goal_history(emu, joints)
+    table = bus.table
+    ticks = np.array([r.goal_ticks for r in results])
+    assert (ticks >= table.min_ticks).all() and (ticks <= table.max_ticks).all()
+    assert np.array_equal(ticks, np.array([h[1:] for h in history]).T)  # what the wire got
+    # max 8 rad/s over at most 3 periods of 10 ms per cycle (+ one tick of rounding)
+    steps = np.abs(np.diff(table.to_rad(ticks), axis=0))
+    assert steps.max() <= 8.0 * 0.03 + 2e-3
+    assert results[10].clamped[0] and results[10].step_limited[0] and results[10].step_limited[1]
+    assert table.to_rad(ticks[-1])[0] == pytest.approx(1.2, abs=2e-3)  # arrived at the limit
+    assert table.to_rad(ticks[-1])[1] == pytest.approx(-0.9, abs=2e-3)
+    assert bus.counters["clamps"]["j1"] >= 50 and bus.counters["step_limits"]["j2"] >= 1
