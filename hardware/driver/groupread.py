@@ -27,6 +27,8 @@ from dataclasses import dataclass, field
 import numpy as np
 from dynamixel_sdk import COMM_RX_CORRUPT, COMM_SUCCESS, GroupSyncRead
 
+from hardware.driver import wire
+
 PKT_ID = 4
 PKT_ERROR = 8
 PKT_PARAMETER0 = 8
@@ -98,7 +100,8 @@ class StatusGroupRead(GroupSyncRead):
         """
         expecting = getattr(self.port, "expecting", None)
         if expecting is not None:
-            with expecting(1 if fast else len(self.ids)):
+            size = wire.fast_sync_read_reply_bytes(len(self.ids), self.data_length)
+            with expecting(1 if fast else len(self.ids), size if fast else None):
                 result = self.fastSyncReadTxPacket() if fast else self.txPacket()
         else:
             result = self.fastSyncReadTxPacket() if fast else self.txPacket()

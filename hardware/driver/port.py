@@ -84,6 +84,7 @@ class TimedPortHandler(PortHandler):
         self.margin_s = margin_s
         self.return_delay_s = return_delay_s  # factory default until configure sets 0
         self.expected_replies = 1  # status packets the next read waits for (group reads: n)
+        self._reply_bytes: int | None = None  # the next reply's exact size, when known
         self._last_tx_bytes = 0
         self._fd: int | None = None
         self._hold = False  # see coalescing()
@@ -113,7 +114,10 @@ class TimedPortHandler(PortHandler):
         self.packet_start_time = self.getCurrentTime()
         self.packet_timeout = self.timeout_s(packet_length) * 1e3
         # when the reply should be complete on the wire: sleep until just before, then poll
-        self._spin_from = self.packet_timeout - (self.margin_s + self.spin_s) * 1e3
+        due_ms = self.packet_timeout
+        if self._reply_bytes is not None:
+            due_ms = min(due_ms, self.timeout_s(self._reply_bytes) * 1e3)
+        self._spin_from = due_ms - (self.margin_s + self.spin_s) * 1e3
         self._spin_until = self._spin_from + 2 * self.spin_s * 1e3
 
     def setPacketTimeoutMillis(self, msec: float) -> None:
@@ -129,13 +133,21 @@ class TimedPortHandler(PortHandler):
         return False
 
     @contextlib.contextmanager
-    def expecting(self, replies: int) -> Iterator[None]:
-        """Size the next timeout for ``replies`` status packets (each after its delay)."""
-        old, self.expected_replies = self.expected_replies, max(1, replies)
+    def expecting(self, replies: int, reply_bytes: int | None = None) -> Iterator[None]:
+        """Size the next timeout for ``replies`` status packets (each after its delay).
+
+        ``reply_bytes``: the reply's exact size when the caller knows it (a fast group
+        read): the SDK sizes a FAST_SYNC_READ reply like a plain one, 15 bytes a servo
+        instead of 8, which would start the polling window after the reply is in on long
+        chains at high bauds (the read would then pay the scheduler's wake-up). The
+        timeout itself stays the SDK's, the larger.
+        """
+        old = self.expected_replies, self._reply_bytes
+        self.expected_replies, self._reply_bytes = max(1, replies), reply_bytes
         try:
             yield
         finally:
-            self.expected_replies = old
+            self.expected_replies, self._reply_bytes = old
 
     # -- bytes -------------------------------------------------------------------------
     @contextlib.contextmanager

@@ -19,7 +19,8 @@ Timing (``wire_time``):
   reply bytes. SYNC_READ/BULK_READ replies follow each other, each after its servo's
   delay; a FAST_SYNC_READ/FAST_BULK_READ reply waits the first servo's delay once
   (unverified on hardware). The bus is half duplex: an instruction cannot start before
-  the previous reply has finished.
+  the previous reply has finished. For timing the loop spins the last `SPIN_S` before a
+  reply is due and listens (polls) for `LISTEN_S` after one, rather than sleeping.
 
 Inter-byte gap: a partial packet left waiting longer than ``gap_s`` is dropped when more
 bytes arrive (a servo drops an instruction with a gap over about 1.5 ms). Default 1.5 ms
@@ -41,6 +42,7 @@ import contextlib
 import fcntl
 import heapq
 import json
+import math
 import os
 import random
 import select
@@ -62,6 +64,11 @@ from hardware.protocol import Instruction, Packet, decode
 
 TICK_S = 0.005
 SPIN_S = 0.0003  # busy-wait the last stretch before a timed reply (select is too coarse)
+# With wire timing, after a reply the loop polls the pty this long instead of sleeping: a
+# servo's UART hears the next instruction's first byte at once, while waking a process
+# from select() costs tens of microseconds on a VM, which would be added to the timing of
+# every instruction a fast loop sends right after a reply.
+LISTEN_S = 0.0003
 TCGETS2 = 0x802C542A  # Linux <asm-generic/ioctls.h>, struct termios2 is 44 bytes
 _TERMIOS2 = struct.Struct("36xII")
 
@@ -114,6 +121,7 @@ class BusServer:
     ):
         check_output_paths(trace, link)
         self.t0 = time.monotonic()
+        self.last_write = -math.inf
         self.wire_time = wire_time
         self.gap_s = gap_s if gap_s is not None else (0.0015 if wire_time else 0.02)
         self.faults = parse_faults(faults)
@@ -254,6 +262,7 @@ class BusServer:
                 if step.packet is not None:
                     self.trace.packet(now, "tx", step.packet, rest[: step.consumed])
                 rest = rest[step.consumed :]
+        self.last_write = now
         try:
             os.write(self.master, data)
         except BlockingIOError:
@@ -368,6 +377,8 @@ class BusServer:
                 timeout = TICK_S
                 if self.pending:
                     timeout = max(0.0, min(timeout, self.pending[0][0] - time.monotonic() - SPIN_S))
+                elif self.wire_time and time.monotonic() - self.last_write < LISTEN_S:
+                    timeout = 0.0  # listening right after a reply (see LISTEN_S)
                 ready, _, _ = select.select(fds, [], [], timeout)
                 now = time.monotonic()
                 if master in ready:
