@@ -22,6 +22,7 @@ from __future__ import annotations
 import argparse
 import sys
 import tempfile
+import time
 from collections.abc import Callable
 from pathlib import Path
 
@@ -56,17 +57,30 @@ def perform(
 
 
 def bus_alone(baud: int, cycles: int = 1000) -> str:
-    """Back-to-back `ServoBus.cycle` calls without the runtime: what the bus itself allows."""
-    with open_rig(None, baud, rate_hz=1000.0) as rig:
-        bus = rig.bus
-        goal = bus.read_present_rad()
-        with bus.torque():
-            t = np.array([bus.cycle(goal).t_total_s for _ in range(cycles)]) * 1e3
-    p50, p90, p99 = np.percentile(t, [50, 90, 99])
-    return (
-        f"bus alone, {cycles} cycles back to back: p50 {p50:.2f} ms ({1e3 / p50:.0f} Hz)"
-        f"  p90 {p90:.2f} ms  p99 {p99:.2f} ms"
-    )
+    """Back-to-back bus cycles without the runtime: what the bus itself allows, one
+    `ServoBus.cycle` call at a time and through the pipelined `ServoBus.stream`."""
+    out = []
+    for label in ("cycle", "stream"):
+        with open_rig(None, baud, rate_hz=1000.0) as rig:
+            bus = rig.bus
+            goal = bus.read_present_rad()
+            with bus.torque():
+                goals = (goal for _ in range(cycles))
+                t0 = time.perf_counter()
+                if label == "cycle":
+                    t = np.array([bus.cycle(g).t_total_s for g in goals]) * 1e3
+                else:
+                    t = np.array([r.t_total_s for r in bus.stream(goals)]) * 1e3
+                hz = cycles / (time.perf_counter() - t0)
+        if label == "cycle":
+            p50, p90, p99 = np.percentile(t, [50, 90, 99])
+            out.append(
+                f"bus alone, {cycles} cycles back to back: {hz:.0f} Hz (cycle p50 {p50:.2f} ms"
+                f"  p90 {p90:.2f} ms  p99 {p99:.2f} ms)"
+            )
+        else:
+            out.append(f"bus alone, {cycles} cycles through stream (pipelined): {hz:.0f} Hz")
+    return "\n".join(out)
 
 
 def live(verb: str) -> SourceFactory:
