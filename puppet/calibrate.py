@@ -65,13 +65,15 @@ class ServoAccess(Protocol):
 class SdkServoAccess:
     """`ServoAccess` over dynamixel-sdk on a real (or emulated) port, registers by name."""
 
-    def __init__(self, port: str, baud: int, models: dict[int, str]):
+    def __init__(self, port: str, baud: int, models: dict[int, str], margin_s: float | None = None):
+        """``margin_s``: added to each packet's wire-time timeout (default: the driver's)."""
         from dynamixel_sdk import PacketHandler
 
-        from hardware.driver.port import open_port
+        from hardware.driver.port import DEFAULT_MARGIN_S, open_port
 
         self.port_name = port
-        self.port = open_port(port, baud)
+        margin = DEFAULT_MARGIN_S if margin_s is None else margin_s
+        self.port = open_port(port, baud, margin_s=margin)
         self.ph = PacketHandler(2.0)
         self.models = models
 

@@ -35,6 +35,13 @@ from puppet.calibration import (
 from puppet.errors import PuppetError
 
 REPO = Path(__file__).resolve().parents[2]
+# Packet timeout margin for these tests of the procedure (not of bus timing): a shared
+# machine can stall either process for milliseconds, which must not fail a read here.
+SLACK_S = 0.03
+
+
+def models_of(description) -> dict[int, str]:
+    return {j.servo_id: j.model for j in description.joints}
 
 
 def test_shipped_calibration_matches_the_dancer(dancer):
@@ -170,7 +177,7 @@ def test_scripted_session_writes_the_expected_file_and_servos(tmp_path, dancer):
     ]
     with (
         EmulatedBus(specs) as bus,
-        SdkServoAccess(bus.port, 1_000_000, {j.servo_id: j.model for j in dancer.joints}) as access,
+        SdkServoAccess(bus.port, 1_000_000, models_of(dancer), margin_s=SLACK_S) as access,
     ):
         person = ScriptedPerson(bus, dancer, zero, ranges, directions)
         cal = calibrate(dancer, access, person, out)
@@ -236,7 +243,7 @@ def test_check_names_missing_and_wrong_model_servos(dancer):
     specs[0] = ServoSpec(1, "XL430-W250", dict(specs[0].registers))
     with (
         EmulatedBus(specs) as bus,
-        SdkServoAccess(bus.port, 1_000_000, {j.servo_id: j.model for j in dancer.joints}) as access,
+        SdkServoAccess(bus.port, 1_000_000, models_of(dancer), margin_s=SLACK_S) as access,
     ):
         problems = check(cal, access)
     assert problems == [
@@ -328,7 +335,7 @@ def test_an_interrupted_or_failed_session_leaves_servos_and_file_as_they_were(tm
     models = {j.servo_id: j.model for j in dancer.joints}
     with (
         EmulatedBus(emulator_servos()) as bus,
-        SdkServoAccess(bus.port, 1_000_000, models) as access,
+        SdkServoAccess(bus.port, 1_000_000, models, margin_s=SLACK_S) as access,
     ):
         before = _eeprom(bus, dancer)
         with pytest.raises(PuppetError, match="input ended"):
