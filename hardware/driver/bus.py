@@ -477,9 +477,10 @@ class ServoBus(BusSetup):
                     self._write_goals(state)
                     group = self._group_start(state.fast)
                 done = None
-                if in_flight is not None:
-                    before, before_group = in_flight
-                    in_flight = None
+                # from here `state` is the one to settle if anything fails (once it is sent)
+                pending, in_flight = in_flight, (state, group)
+                if pending is not None:
+                    before, before_group = pending
                     if self._bus_wanted(before):  # a telemetry slot, an alert, a pause
                         outcome = before_group.finish(before.fast)
                         self._between_cycles(before, state)
@@ -490,7 +491,6 @@ class ServoBus(BusSetup):
                     done = (before, outcome)
                 if state.t_sent is None:
                     self._release(state)
-                in_flight = (state, group)
                 if done is not None:
                     yield self._end(*done, retry=False)
             if in_flight is not None:
@@ -499,7 +499,8 @@ class ServoBus(BusSetup):
                 yield self._end(before, before_group.finish(before.fast), retry=False)
         finally:
             port.discard()  # built, never sent
-            if in_flight is not None:  # left early (break, exception, Ctrl+C): settle the bus
+            if in_flight is not None and in_flight[0].t_sent is not None:
+                # left early (break, exception, Ctrl+C) with a request out: settle the bus
                 with contextlib.suppress(Exception):
                     in_flight[1].finish(in_flight[0].fast)
 
