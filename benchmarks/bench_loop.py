@@ -31,6 +31,7 @@ import argparse
 import contextlib
 import os
 import time
+from collections.abc import Iterator
 
 import numpy as np
 from _machine import machine  # benchmarks/_machine.py, beside this script
@@ -95,19 +96,30 @@ def run_case(n: int, baud: int, seconds: float, fast: bool, pipelined: bool = Fa
     }
 
 
-def run_sdk_case(n: int, baud: int, seconds: float) -> float:
-    """The same cycle with the bare SDK (PortHandler, GroupSyncWrite, fastSyncRead): cycles/s.
-
-    Busy-polling reads and the SDK's own timeouts; the servos configured the same way.
-    """
-    from dynamixel_sdk import GroupSyncRead, GroupSyncWrite, PacketHandler, PortHandler
+@contextlib.contextmanager
+def bare_sdk(n: int, baud: int) -> Iterator[tuple]:
+    """An emulated chain (Return Delay 0) and the SDK's own PortHandler and PacketHandler."""
+    from dynamixel_sdk import PacketHandler, PortHandler
 
     specs = [ServoSpec(i, registers={"return_delay_time": 0}) for i in range(1, n + 1)]
     with EmulatedBus(specs, baud=baud, wire_time=True) as emu:
         port = PortHandler(emu.port)
         port.openPort()
         port.setBaudRate(baud)
-        ph = PacketHandler(2.0)
+        try:
+            yield port, PacketHandler(2.0)
+        finally:
+            port.closePort()
+
+
+def run_sdk_case(n: int, baud: int, seconds: float) -> float:
+    """The same cycle with the bare SDK (PortHandler, GroupSyncWrite, fastSyncRead): cycles/s.
+
+    Busy-polling reads and the SDK's own timeouts; the servos configured the same way.
+    """
+    from dynamixel_sdk import GroupSyncRead, GroupSyncWrite
+
+    with bare_sdk(n, baud) as (port, ph):
         for i in range(1, n + 1):
             ph.write1ByteTxRx(port, i, 64, 1)
         write = GroupSyncWrite(port, ph, 116, 4)
@@ -126,7 +138,6 @@ def run_sdk_case(n: int, baud: int, seconds: float) -> float:
                 read.fastSyncRead()
             k += 1
         wall = time.perf_counter() - t0
-        port.closePort()
     return k / wall
 
 
@@ -135,14 +146,9 @@ def run_no_host_case(n: int, baud: int, seconds: float) -> float:
 
     No packet building, no CRC, no decoding: what the pty and the emulator allow.
     """
-    from dynamixel_sdk import GroupSyncRead, GroupSyncWrite, PacketHandler, PortHandler
+    from dynamixel_sdk import GroupSyncRead, GroupSyncWrite
 
-    specs = [ServoSpec(i, registers={"return_delay_time": 0}) for i in range(1, n + 1)]
-    with EmulatedBus(specs, baud=baud, wire_time=True) as emu:
-        port = PortHandler(emu.port)
-        port.openPort()
-        port.setBaudRate(baud)
-        ph = PacketHandler(2.0)
+    with bare_sdk(n, baud) as (port, ph):
         sent: list[bytes] = []
         write_port = port.writePort
         port.writePort = lambda packet: (sent.append(bytes(packet)), write_port(packet))[1]
@@ -168,7 +174,6 @@ def run_no_host_case(n: int, baud: int, seconds: float) -> float:
                     got += len(os.read(fd, reply_len - got))
             k += 1
         wall = time.perf_counter() - t0
-        port.closePort()
     return k / wall
 
 

@@ -424,13 +424,18 @@ class ServoBus(BusSetup):
         watchdog_failures = self._after_pause(gap)
         state = self._begin(goal_rad)
         state.failures[:0] = watchdog_failures
-        coalesce = getattr(port, "coalescing", None)
-        with coalesce() if coalesce is not None else contextlib.nullcontext():
-            # the goal write goes out in one system call with the read request behind it
+        if self._pipelinable(port):
+            # the goal write and the read request leave in one system call
+            with port.deferring():
+                self._write_goals(state)
+                group = self._group_start(state.fast)
+            self._release(state)
+            outcome = group.finish(state.fast)
+        else:  # a chain needing several read packets, or a port that cannot defer
             self._write_goals(state)
             state.t_sent = _now()
+            self._commit(state)
             outcome = self._group_read(state.fast)
-        self._commit(state)
         return self._end(state, outcome, retry=True)
 
     def stream(self, goals: Iterable[np.ndarray]) -> Iterator[CycleResult]:
@@ -453,7 +458,7 @@ class ServoBus(BusSetup):
         plain `cycle` calls.
         """
         port = self._require_open()
-        if len(self._groups) != 1 or not hasattr(port, "deferring"):
+        if not self._pipelinable(port):
             for goal in goals:
                 yield self.cycle(goal)
             return
@@ -503,6 +508,10 @@ class ServoBus(BusSetup):
                 # left early (break, exception, Ctrl+C) with a request out: settle the bus
                 with contextlib.suppress(Exception):
                     in_flight[1].finish(in_flight[0].fast)
+
+    def _pipelinable(self, port) -> bool:
+        """One read packet for the whole chain, on a port that can defer its bytes."""
+        return len(self._groups) == 1 and hasattr(port, "deferring")
 
     def _release(self, state: _CycleState) -> None:
         self.port.release()

@@ -1,13 +1,15 @@
 """Opening the serial port, with diagnostics a user can act on, and a PortHandler with budgets.
 
-`TimedPortHandler` is the SDK's `PortHandler` with three changes the control loop needs:
+`TimedPortHandler` is the SDK's `PortHandler` with four changes the control loop needs:
 
 - packet timeouts from the wire math for the real baud (`timeout_s`): the bytes still going
   out, the reply's bytes, each reply's Return Delay Time, the USB adapter's latency and a
   small margin, instead of the SDK's fixed 2 x 16 ms + 2 ms (34 ms for one silent servo);
 - a monotonic clock (the SDK measures timeouts on ``time.time()``, which jumps with NTP);
 - reads that wait in ``select()`` for bytes instead of spinning on a non-blocking port,
-  so a read costs little CPU and the emulator process (or anything else) keeps its core.
+  so a read costs little CPU and the emulator process (or anything else) keeps its core;
+- `deferring` / `release`: a cycle's packets are built first and leave in one system call,
+  and a streaming bus builds the next cycle's while the current reply is still arriving.
 
 `open_port` turns the ways opening fails into one-line `HardwareError` messages, and on
 Linux reads the USB adapter's latency timer and warns (with the one-line fix) above 1 ms.
@@ -87,11 +89,9 @@ class TimedPortHandler(PortHandler):
         self._reply_bytes: int | None = None  # the next reply's exact size, when known
         self._last_tx_bytes = 0
         self._fd: int | None = None
-        self._hold = False  # see coalescing()
-        self._held = b""
         self._deferring = False  # see deferring()
         self._deferred = b""
-        self._deferred_timing: tuple[float, float, float, int] | None = None
+        self._deferred_timing: tuple | None = None
         self.timeouts = 0  # packet timeouts that fired (any read)
 
     # -- clock: monotonic, in the SDK's milliseconds ----------------------------------
@@ -151,23 +151,6 @@ class TimedPortHandler(PortHandler):
 
     # -- bytes -------------------------------------------------------------------------
     @contextlib.contextmanager
-    def coalescing(self) -> Iterator[None]:
-        """Hold a reply-less packet (SYNC_WRITE) and send it with the next one in one write.
-
-        The bytes on the wire are the same, back to back; the host saves one system call
-        (tens of microseconds on a pty or a USB adapter) per cycle. Whatever is still held
-        when the block ends is sent then.
-        """
-        self._hold = True
-        try:
-            yield
-        finally:
-            self._hold = False
-            if self._held:
-                held, self._held = self._held, b""
-                self._send(held)
-
-    @contextlib.contextmanager
     def deferring(self) -> Iterator[None]:
         """Build the next transaction's packets now; `release` sends them later, at once.
 
@@ -177,14 +160,7 @@ class TimedPortHandler(PortHandler):
         timeout they set is kept for `release` (its clock starts when the bytes leave);
         and the transaction in flight keeps its own timeout and busy flag.
         """
-        saved = (
-            self.packet_start_time,
-            self.packet_timeout,
-            self._spin_from,
-            self._spin_until,
-            self._last_tx_bytes,
-            self.is_using,
-        )
+        saved = self._timing()
         self._deferring = True
         self._deferred = b""
         self.is_using = False
@@ -192,33 +168,47 @@ class TimedPortHandler(PortHandler):
             yield
         finally:
             self._deferring = False
-            self._deferred_timing = (
-                self.packet_timeout,
-                self._spin_from,
-                self._spin_until,
-                self._last_tx_bytes,
-            )
-            (
-                self.packet_start_time,
-                self.packet_timeout,
-                self._spin_from,
-                self._spin_until,
-                self._last_tx_bytes,
-                self.is_using,
-            ) = saved
+            self._deferred_timing = self._timing()
+            self._set_timing(saved)
 
     def release(self) -> None:
-        """Send what `deferring` kept, in one system call; its timeout starts now."""
+        """Send what `deferring` kept, in one system call; its timeout starts now.
+
+        The goal write and the read request of a cycle leave together this way, back to
+        back on the wire as two calls would put them, for one system call (tens of
+        microseconds on a pty or a USB adapter) instead of two.
+        """
         data, self._deferred = self._deferred, b""
         timing, self._deferred_timing = self._deferred_timing, None
         if self.ser is not None:
             self.ser.reset_input_buffer()  # what the SDK's txPacket does before each packet
         if data:
             self._send(data)
-        self.packet_start_time = self.getCurrentTime()
         if timing is not None:
-            self.packet_timeout, self._spin_from, self._spin_until, self._last_tx_bytes = timing
+            self._set_timing(timing)
+        self.packet_start_time = self.getCurrentTime()
         self.is_using = True
+
+    def _timing(self) -> tuple:
+        """The in-flight transaction's state that `deferring` must not disturb."""
+        return (
+            self.packet_start_time,
+            self.packet_timeout,
+            self._spin_from,
+            self._spin_until,
+            self._last_tx_bytes,
+            self.is_using,
+        )
+
+    def _set_timing(self, timing: tuple) -> None:
+        (
+            self.packet_start_time,
+            self.packet_timeout,
+            self._spin_from,
+            self._spin_until,
+            self._last_tx_bytes,
+            self.is_using,
+        ) = timing
 
     def discard(self) -> None:
         """Drop deferred packets that will not be sent (a stream left early)."""
@@ -236,16 +226,6 @@ class TimedPortHandler(PortHandler):
             self._deferred += data
             self._last_tx_bytes = len(self._deferred)
             return len(data)
-        if self._hold and not self._held:
-            self._held = data  # the next packet carries it
-            self._last_tx_bytes = len(data)
-            return len(data)
-        if self._held:
-            data, self._held = self._held + data, b""
-            self._hold = False
-            self._send(data)
-            self._last_tx_bytes = len(data)
-            return len(packet)
         self._last_tx_bytes = len(data)
         return self._send(data)
 
@@ -328,10 +308,8 @@ class TimedPortHandler(PortHandler):
         """Make the port usable after an interrupted transaction (Ctrl+C mid-packet)."""
         self.is_using = False
         self.packet_timeout = 0
-        self._hold = False
-        self._held = b""  # a held goal write is dropped, never sent late
         self._deferring = False
-        self.discard()
+        self.discard()  # a deferred goal write is dropped, never sent late
         if self.ser is not None and self.is_open:
             with contextlib.suppress(Exception):
                 self.ser.reset_input_buffer()

@@ -72,10 +72,6 @@ class PerformanceConfig:
     keep_going: bool = False
     silent_s: float = 0.25
     spin_s: float | None = None  # None: min(1 ms, a quarter of the period), see schedule
-    # The dance goes through the driver's pipelined `stream` (the next frame is computed
-    # and its packets built while the current cycle's bytes are on the wire; each result
-    # is handled one cycle later). False: one `cycle` call per frame, in turn.
-    pipelined_bus: bool = True
 
     @property
     def spin(self) -> float:
@@ -147,7 +143,7 @@ class Performance:
     """One performance of a reference on a bus; `run` returns the `RunStats`.
 
     ``bus`` is an open, verified and configured `hardware.driver.ServoBus` (or anything with
-    the same `torque`, `cycle`, `read_present_rad`, `set_torque` methods).
+    the same `torque`, `cycle`, `stream`, `read_present_rad`, `set_torque` methods).
     """
 
     def __init__(
@@ -297,11 +293,9 @@ class Performance:
                 in_goals[1] += cpu_ns() - cpu
                 yield goal
 
-        stream = getattr(self.bus, "stream", None)
-        if cfg.pipelined_bus and stream is not None:
-            results = stream(goals())
-        else:
-            results = (self.bus.cycle(goal) for goal in goals())
+        # The driver's pipelined stream: the next frame is computed and its packets built
+        # while the current cycle's bytes are on the wire; each result comes a cycle later.
+        results = self.bus.stream(goals())
         while True:
             before = (wall_ns(), cpu_ns(), in_goals[0], in_goals[1])
             result = next(results, None)
